@@ -2,10 +2,11 @@
 
     python examples/benchmark_model.py
 
-Compares the single-state path, the batch path (10,000 states) and the
-LimitSurfaceSlider LeafSystem in a Simulator against a plain-Python loop of
-the paper's equations (numpy 3-vectors and the 3x3 matrix A, one state at a
-time), and prints the ratios.
+Compares the single-state paths (one ``step`` call per step, and
+``predict_path`` of one state, the scalar fast path the planner's rollouts
+use), the batch path (10,000 states) and the LimitSurfaceSlider LeafSystem
+in a Simulator against a plain-Python loop of the paper's equations (numpy
+3-vectors and the 3x3 matrix A, one state at a time), and prints the ratios.
 """
 
 import time
@@ -67,6 +68,12 @@ def main():
         for i in range(loops):
             ls.step(q_r[i], theta[i], PARAMS, DELTA)
 
+    path_steps = 50                     # a 0.1 s pulse at the slider's 2 ms
+
+    def single_path():
+        for i in range(loops // path_steps):
+            ls.predict_path(q_r[i], theta[i], PARAMS, DELTA, path_steps)
+
     def batch():
         ls.step(q_r, theta, PARAMS, DELTA)
 
@@ -92,6 +99,7 @@ def main():
 
     base_rate = rate(baseline, loops)
     single_rate = rate(single, loops)
+    path_rate = rate(single_path, loops // path_steps * path_steps)
     batch_rate = rate(batch, n)
     leaf_rate = rate(leaf, updates)
     print(f"plain-Python loop of the paper's equations: {base_rate:12,.0f} "
@@ -99,6 +107,8 @@ def main():
           f"an Euler vs exact-exponential difference)")
     print(f"single state (vib2move_drake.limit_surface.step): "
           f"{single_rate:12,.0f} steps/s  ({single_rate / base_rate:6.1f}x)")
+    print(f"single state, predict_path of {path_steps} steps:     "
+          f"{path_rate:12,.0f} steps/s  ({path_rate / base_rate:6.1f}x)")
     print(f"batch of {n:,} states:                     "
           f"{batch_rate:12,.0f} state-steps/s  ({batch_rate / base_rate:6.1f}x)")
     print(f"LimitSurfaceSlider in a Simulator:          "

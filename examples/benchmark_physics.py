@@ -14,9 +14,9 @@ import time
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from vib2move_drake.physics_plant import (PhysicsPlate, PhysicsPlantParams,
-                                          physics_model_bench, planar_twist,
-                                          run_pulses)
+from vib2move_drake.physics import (PhysicsPlate, PhysicsPlantParams,
+                                    physics_model_bench, planar_twist,
+                                    run_pulses)
 
 
 def hold_drift(seconds):

@@ -13,7 +13,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from vib2move_drake.episode import run_episode
+from vib2move_drake.run import run_reconfiguration
 from vib2move_drake.robot import systems
 from vib2move_drake.scenario import load_scenario
 
@@ -60,7 +60,7 @@ def main():
     for _ in range(args.repeats):
         for robot in (False, True):
             start = time.process_time()
-            result = run_episode(scenario(robot))
+            result = run_reconfiguration(scenario(robot))
             cpu = time.process_time() - start
             key = "robot" if robot else "planar"
             if key not in best or cpu < best[key][0]:
@@ -79,7 +79,7 @@ def main():
         for key in spent:
             spent[key] = 0
         start = time.process_time()
-        run_episode(scenario(True))
+        run_reconfiguration(scenario(True))
         runs.append((time.process_time() - start, dict(spent)))
     total, spent = min(runs, key=lambda run: run[0])
     extra = total - best["planar"][0]
@@ -95,7 +95,7 @@ def main():
     with tempfile.TemporaryDirectory() as folder:
         html, log = Path(folder) / "demo.html", Path(folder) / "demo.npz"
         start = time.perf_counter()
-        result = run_episode(scenario(True), html_path=html, log_path=log)
+        result = run_reconfiguration(scenario(True), html_path=html, log_path=log)
         wall = time.perf_counter() - start
         print(f"with --html and --log: {wall:.2f} s wall; HTML "
               f"{html.stat().st_size / 1e6:.2f} MB for "

@@ -20,7 +20,7 @@ def test_sampled_goals_are_the_papers_and_reproducible():
     trials = bench.make_trials(scenario, 4, seed=3)
     assert len(trials) == 24 and {t.plate_id for t in trials} == set(
         range(1, 7))
-    params = PlannerParams.from_scenario(scenario)
+    params = scenario.planner
     for t in trials:
         start, goal = np.array(t.start), np.array(t.goal)
         assert math.hypot(*(goal[:2] - start[:2])) <= bench.GOAL_DISTANCE
@@ -63,7 +63,7 @@ def test_tiny_bench_writes_table_csv_json_and_figures(tmp_path):
 def test_model_bench_is_exact_on_an_ideal_plate_and_not_on_a_perturbed_one():
     scenario = load_scenario()
     perturbed = bench.model_bench(scenario, pulses=40, seed=1)
-    scenario.variation.enabled = False
+    scenario.station.plate.variation.enabled = False
     ideal = bench.model_bench(scenario, pulses=40, seed=1)
     assert ideal["rmse_position_mm"] == pytest.approx(0.0, abs=1e-9)
     assert ideal["rmse_orientation_deg"] == pytest.approx(0.0, abs=1e-9)
@@ -77,8 +77,12 @@ def test_sim_command_prints_json_and_exit_status(capsys):
     status = main(["sim", "--object", "1", "--goal", "10,30,17", "--seed",
                    "3", "--json"])
     out = json.loads(capsys.readouterr().out)
+    # sim and run print one result type (vib2move_drake.run.RunResult).
     assert set(out) == {"success", "final_error_mm", "final_error_deg",
-                        "pulses", "sim_time_s", "stages", "reason"}
+                        "pulses", "sim_time_s", "stages", "reason",
+                        "station", "scored_on", "log"}
+    assert (out["station"], out["scored_on"], out["log"]) == (
+        "sim", "true pose", None)
     assert status == (0 if out["success"] else 1)
     assert out["stages"][0]["stage"] == "centre"
 

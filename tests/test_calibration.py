@@ -5,16 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from vib2move_drake.hardware.calibration import (Calibration,
-                                                 estimate_camera_to_plane,
-                                                 load_calibration,
-                                                 rotation_angle_between,
-                                                 save_calibration)
-from vib2move_drake.hardware.synthetic import (look_at, render_tags,
-                                               tag_placements)
-from vib2move_drake.hardware.tags import (CameraModel, TagDetector,
-                                          load_tag_layouts, plate_layout)
-from vib2move_drake.hardware.tracker import PlateTracker
+from vib2move_drake.devices.calibration import (Calibration,
+                                                estimate_camera_to_plane,
+                                                load_calibration,
+                                                rotation_angle_between,
+                                                save_calibration)
+from vib2move_drake.devices.synthetic import (look_at, render_tags,
+                                              tag_placements)
+from vib2move_drake.devices.tags import (CameraModel, TagDetector,
+                                         load_tag_layouts, plate_layout)
+from vib2move_drake.devices.tracker import PlateTracker
 
 CAMERA = CameraModel(920.0, 920.0, 639.5, 359.5, 1280, 720)
 # The true camera: 0.4 m from the plane, 17 deg off its normal.

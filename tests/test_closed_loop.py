@@ -10,13 +10,13 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import PassThrough
 
 from vib2move_drake import ports
-from vib2move_drake.controller import PIParams, build_controller
-from vib2move_drake.episode import run_episode
-from vib2move_drake.planner import PlannerParams, Stage
+from vib2move_drake.controller import build_controller
+from vib2move_drake.run import run_reconfiguration
+from vib2move_drake.planner import Stage
 from vib2move_drake.plates import get_plate
 from vib2move_drake.scenario import load_scenario
 from vib2move_drake.slider import PlateVariation
-from vib2move_drake.station import build_sim_station, connect_by_port_name
+from vib2move_drake.station import connect_by_port_name, make_station
 
 STATION_PORTS = {ports.GRIPPER_POSE_MEASURED, ports.OBJECT_POSE_MEASURED,
                  ports.OBJECT_POSE_AGE, ports.VIBRATION_STATE,
@@ -27,7 +27,7 @@ def _scenario(start, goal, *, ideal=True, seed=0):
     scenario = load_scenario()
     scenario.task.start = list(start)
     scenario.task.goal = list(goal)
-    scenario.variation.enabled = not ideal
+    scenario.station.plate.variation.enabled = not ideal
     scenario.seed = seed
     return scenario
 
@@ -39,12 +39,12 @@ def _scenario(start, goal, *, ideal=True, seed=0):
 ])
 def test_each_stage_converges_in_order(start, goal):
     scenario = _scenario(start, goal)
-    result = run_episode(scenario, record_path=True)
+    result = run_reconfiguration(scenario, record_path=True)
     assert result.success, result.reason
     assert [s["stage"] for s in result.stages] == [
         "centre", "goal", "orientation", "done"]
     path = result.path
-    params = PlannerParams.from_scenario(scenario)
+    params = scenario.planner
     # Each stage ends where its condition holds (true pose; the camera's
     # 1 mm noise lets it end a little outside).
     centre_end = path[path[:, 4] == Stage.GOAL][0]
@@ -68,11 +68,11 @@ def test_pi_beats_no_integral_with_the_pressure_centre_2mm_off():
     # The true pressure centre 2 mm off the pad centre the planner assumes.
     variation = PlateVariation(pressure_centre_offset=[0.002, 0.0])
     scenario = _scenario((0.0, -0.04, 0.0), (0.01, 0.03, 0.3))
-    pi = PIParams.from_scenario(scenario)
-    with_integral = run_episode(scenario, variation=variation, pi_params=pi,
-                                record_path=True)
-    without = run_episode(scenario, variation=variation,
-                          pi_params=pi.without_integral(), record_path=True)
+    with_integral = run_reconfiguration(scenario, variation=variation,
+                                        record_path=True)
+    scenario.controller.ki = [0.0, 0.0, 0.0]      # proportional only
+    without = run_reconfiguration(scenario, variation=variation,
+                                  record_path=True)
     print(f"PI: {with_integral.summary()}\nP only: {without.summary()}")
 
     def turned_in_stages_1_2(result):
@@ -92,8 +92,8 @@ def test_pi_beats_no_integral_with_the_pressure_centre_2mm_off():
 
 def test_a_failed_run_stops_vibrating_and_says_why():
     scenario = _scenario((0.0, -0.04, 0.0), (0.01, 0.03, 0.3))
-    scenario.time_budget = 2.0
-    result = run_episode(scenario)
+    scenario.planner.time_budget = 2.0
+    result = run_reconfiguration(scenario)
     assert not result.success
     assert result.reason.startswith("time budget of 2 s used up in stage "
                                     "centre")
@@ -104,15 +104,15 @@ def test_a_failed_run_stops_vibrating_and_says_why():
 def test_a_refused_goal_moves_nothing():
     scenario = _scenario((0.0, -0.04, 0.0), (0.0, 0.005, 0.5))
     with pytest.raises(ValueError, match="lever arm"):
-        run_episode(scenario)
+        run_reconfiguration(scenario)
 
 
 def test_seed_makes_runs_reproducible():
-    first = run_episode(_scenario((0.0, -0.04, 0.0), (0.01, 0.03, 0.3),
+    first = run_reconfiguration(_scenario((0.0, -0.04, 0.0), (0.01, 0.03, 0.3),
                                   ideal=False, seed=7))
-    again = run_episode(_scenario((0.0, -0.04, 0.0), (0.01, 0.03, 0.3),
+    again = run_reconfiguration(_scenario((0.0, -0.04, 0.0), (0.01, 0.03, 0.3),
                                   ideal=False, seed=7))
-    other = run_episode(_scenario((0.0, -0.04, 0.0), (0.01, 0.03, 0.3),
+    other = run_reconfiguration(_scenario((0.0, -0.04, 0.0), (0.01, 0.03, 0.3),
                                   ideal=False, seed=8))
     assert first.summary() == again.summary()
     assert first.final_finger_in_object == again.final_finger_in_object
@@ -123,10 +123,10 @@ def test_controller_is_built_once_and_connected_by_port_name():
     scenario = _scenario((0.0, -0.04, 0.0), (0.01, 0.03, 0.3))
     plate = get_plate(1)
     controller = build_controller(plate, scenario.task.goal,
-                                  PlannerParams.from_scenario(scenario),
-                                  PIParams.from_scenario(scenario))
+                                  scenario.planner,
+                                  scenario.controller)
     builder = DiagramBuilder()
-    station = builder.AddSystem(build_sim_station(scenario))
+    station = builder.AddSystem(make_station(scenario))
     builder.AddSystem(controller)
     connected = connect_by_port_name(builder, station, controller)
     assert set(connected) == STATION_PORTS
@@ -146,7 +146,8 @@ def test_controller_is_built_once_and_connected_by_port_name():
     fake.ExportInput(through.get_input_port(), ports.GRIPPER_POSE_COMMAND)
     fake.ExportOutput(through.get_output_port(), ports.GRIPPER_POSE_MEASURED)
     fake_station = builder.AddSystem(fake.Build())
-    other = builder.AddSystem(build_controller(plate, scenario.task.goal))
+    other = builder.AddSystem(build_controller(
+        plate, scenario.task.goal, scenario.planner, scenario.controller))
     with pytest.raises(ValueError, match="controller input "
                                          "'object_pose_measured' has no "
                                          "station output"):
@@ -155,7 +156,7 @@ def test_controller_is_built_once_and_connected_by_port_name():
 
 def test_sensor_delivers_noisy_poses_late_at_its_rate():
     scenario = _scenario((0.0, -0.04, 0.0), (0.01, 0.03, 0.3))
-    station = build_sim_station(scenario)
+    station = make_station(scenario)
     context = station.CreateDefaultContext()
     station.GetInputPort(ports.GRIPPER_POSE_COMMAND).FixValue(
         context, [0.0, 0.0, 0.0])
@@ -173,7 +174,7 @@ def test_sensor_delivers_noisy_poses_late_at_its_rate():
         if ages[-1] < math.inf:
             errors.append(measured - truth)
     ages = np.array(ages)[np.isfinite(ages)]
-    sensor = scenario.sensor
+    sensor = scenario.station.camera
     assert ages.min() >= sensor.latency - 1e-9
     assert ages.max() <= sensor.latency + 1 / sensor.rate + 1e-6
     errors = np.array(errors)

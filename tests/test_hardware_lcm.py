@@ -13,7 +13,7 @@ from drake import (lcmt_drake_signal, lcmt_iiwa_command, lcmt_iiwa_status,
                    lcmt_planar_manipuland_status, lcmt_schunk_wsg_command,
                    lcmt_schunk_wsg_status)
 from vib2move_drake import ports
-from vib2move_drake.hardware import messages
+from vib2move_drake.devices import messages
 from vib2move_drake.hardware.config import HardwareConfig
 from vib2move_drake.hardware.lcm_systems import (IIWA_POSITION_COMMAND,
                                                  StatusTimeoutError,

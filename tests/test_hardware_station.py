@@ -17,14 +17,15 @@ from vib2move_drake.hardware import log as runlog
 from vib2move_drake.hardware.config import HardwareConfig
 from vib2move_drake.hardware.lcm_systems import StatusTimeoutError
 from vib2move_drake.hardware.log import read_lcm_log
-from vib2move_drake.hardware.messages import (VibrationCommand,
+from vib2move_drake.devices.messages import (VibrationCommand,
                                               decode_drake_signal)
-from vib2move_drake.hardware.station import (EDGE_SEQ_BASE, STATIONS,
+from vib2move_drake.hardware.station import (EDGE_SEQ_BASE,
                                              build_hardware_station,
-                                             build_station, run_scenario,
                                              seed_hardware_station)
 from vib2move_drake.resources import systems_dir
-from vib2move_drake.scenario import Scenario, load_scenario
+from vib2move_drake.run import run_reconfiguration
+from vib2move_drake.scenario import STATION_KINDS, Scenario, load_scenario
+from vib2move_drake.station import make_station
 
 CONTRACT_IN = {ports.GRIPPER_POSE_COMMAND, ports.VIBRATION_COMMAND}
 CONTRACT_OUT = {ports.GRIPPER_POSE_MEASURED, ports.OBJECT_POSE_MEASURED,
@@ -51,8 +52,9 @@ def test_hardware_and_loopback_files_load_and_keep_the_other_defaults():
     defaults = Scenario()
     hardware = load_scenario(systems_dir() / "hardware.yaml")
     loopback = load_scenario(systems_dir() / "loopback.yaml")
-    assert (hardware.station, loopback.station) == ("hardware", "loopback")
-    assert set(STATIONS) == {"sim", "hardware", "loopback"}
+    assert (hardware.station_kind, loopback.station_kind) == (
+        "hardware", "loopback")
+    assert set(STATION_KINDS.values()) == {"sim", "hardware", "loopback"}
     # The lab's multicast bus, one hop; the loopback stays in process.
     assert hardware.hardware.lcm_url.startswith("udpm://239.")
     assert "ttl=1" in hardware.hardware.lcm_url
@@ -62,9 +64,10 @@ def test_hardware_and_loopback_files_load_and_keep_the_other_defaults():
     for scenario in (hardware, loopback):
         scenario.hardware.validate()
         for field in dataclasses.fields(Scenario):
-            if field.name not in ("station", "hardware"):
-                assert getattr(scenario, field.name) == getattr(
-                    defaults, field.name), field.name
+            if field.name != "station":
+                # (repr: Drake's SimulatorConfig has no __eq__)
+                assert repr(getattr(scenario, field.name)) == repr(getattr(
+                    defaults, field.name)), field.name
     # Settings the file does not name keep HardwareConfig's defaults.
     assert hardware.hardware.plate_pose_poll_period == \
         HardwareConfig().plate_pose_poll_period
@@ -72,15 +75,15 @@ def test_hardware_and_loopback_files_load_and_keep_the_other_defaults():
 
 
 def test_station_selector_refuses_bad_names_before_opening_a_bus():
-    scenario = load_scenario(systems_dir() / "loopback.yaml")
-    scenario.station = "real"
-    with pytest.raises(ValueError, match=r"station = 'real'.*'sim', "
-                       r"'hardware', 'loopback'"):
-        build_station(scenario)
+    with pytest.raises(ValueError, match=r"'Real' did not match any of the "
+                       r"allowed type options for 'station'"):
+        load_scenario("loopback", text="{station: !Real {}}")
     scenario = load_scenario(systems_dir() / "hardware.yaml")
-    scenario.station = "loopback"    # with the lab's udpm:// URL
+    # The loopback with the lab's udpm:// URL.
+    scenario.station = type(load_scenario("loopback").station)(
+        interface=scenario.station.interface)
     with pytest.raises(ValueError, match="loopback runs on memq:// only"):
-        build_station(scenario)
+        make_station(scenario)
 
 
 def test_hardware_station_exports_the_station_contract():
@@ -88,7 +91,7 @@ def test_hardware_station_exports_the_station_contract():
     station = build_hardware_station(scenario, DrakeLcm("memq://"))
     assert _names(station, "input") == CONTRACT_IN
     assert CONTRACT_OUT <= _names(station, "output")
-    sim = build_station(load_scenario())
+    sim = make_station(load_scenario())
     assert _names(sim, "input") == CONTRACT_IN
     assert CONTRACT_OUT <= _names(sim, "output")
 
@@ -118,7 +121,7 @@ def test_no_drivers_raises_the_timeout_naming_the_channel_vibration_off(
     scenario.task.goal = [0.005, 0.02, 0.2]
     path = tmp_path / "none.lcmlog"
     with pytest.raises(StatusTimeoutError) as error:
-        run_scenario(scenario, log_path=path)
+        run_reconfiguration(scenario, log_path=path)
     assert error.value.channel == "IIWA_STATUS"
     assert "'IIWA_STATUS'" in str(error.value)
     assert "none has ever arrived" in str(error.value)
@@ -170,8 +173,8 @@ def test_a_pulse_shorter_than_the_heartbeat_reaches_the_bus(tmp_path):
 def test_cli_run_without_drivers_stops_and_says_which_channel(tmp_path,
                                                               capsys):
     path = tmp_path / "memq_hardware.yaml"
-    path.write_text("station: hardware\nhardware:\n  lcm_url: \"memq://\"\n"
-                    "  status_wait_on_start: 0.2\n")
+    path.write_text("station: !HardwareStation\n  interface:\n    lcm_url: "
+                    "\"memq://\"\n    status_wait_on_start: 0.2\n")
     log = tmp_path / "run.lcmlog"
     code = main(["run", "--scenario", str(path), "--object", "1", "--goal",
                  "5,20,11", "--start", "0,-20,0", "--log", str(log)])

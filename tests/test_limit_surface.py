@@ -1,4 +1,5 @@
-"""The limit-surface sliding model: the physical facts DESIGN.md names."""
+"""The limit-surface sliding model: the physical facts docs/model.md names,
+the single-state fast path, the parameters, and the SE(2) helpers."""
 
 import dataclasses
 import math
@@ -8,7 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from pydrake.common.yaml import yaml_load_typed
+
 from vib2move_drake import limit_surface as ls
+from vib2move_drake import se2
 from vib2move_drake.limit_surface import LimitSurfaceParams
 
 PARAMS = LimitSurfaceParams()
@@ -213,7 +217,7 @@ def test_a_step_never_raises_the_centre_of_mass(x, y, phi, theta):
 ])
 def test_bad_parameters_name_the_field_and_range(field, value, message):
     with pytest.raises(ValueError) as error:
-        LimitSurfaceParams(**{field: value})
+        LimitSurfaceParams(**{field: value}).validate()
     assert message in str(error.value)
 
 
@@ -223,3 +227,141 @@ def test_bad_shapes_are_refused():
         ls.step([0.0, 0.0], 0.0, PARAMS, STEP)
     with pytest.raises(ValueError, match="steps = -1 must be >= 0"):
         ls.predict_path([0.0, 0.05, 0.0], 0.0, PARAMS, STEP, -1)
+
+
+def test_params_are_mutable_yaml_loadable_and_validated_explicitly():
+    params = yaml_load_typed(schema=LimitSurfaceParams, data="""
+pad_radius: 0.01
+pressure_centre: [0.001, -0.002]
+modified: false
+""", defaults=LimitSurfaceParams())
+    assert params.validate() is params
+    assert params.pressure_centre == [0.001, -0.002]
+    assert (params.pad_radius, params.c, params.modified) == (0.01, 0.6, False)
+    # A changed value takes effect at once, derived constants included.
+    params.c = 0.5
+    assert params.torsion_radius == pytest.approx(0.005)
+    q_r = np.array([-0.02, 0.01, 0.3])
+    before = ls.step(q_r, 0.2, params, STEP)
+    params.pressure_centre[0] = 0.002
+    after = ls.step(q_r, 0.2, params, STEP)
+    np.testing.assert_array_equal(after, ls.step(
+        q_r, 0.2, LimitSurfaceParams(pad_radius=0.01, c=0.5, modified=False,
+                                     pressure_centre=[0.002, -0.002]), STEP))
+    assert np.abs(after - before).max() > 1e-6
+    params.pressure_centre = [0.0]
+    with pytest.raises(ValueError, match="pressure_centre must be an"):
+        params.validate()
+    # No hidden defaults shared between instances.
+    assert LimitSurfaceParams().pressure_centre is not \
+        LimitSurfaceParams().pressure_centre
+
+
+@pytest.mark.parametrize("params", [
+    LimitSurfaceParams(),
+    LimitSurfaceParams(a1=1.0, a2=0.6, pressure_centre=[0.002, -0.001]),
+    LimitSurfaceParams(modified=False, c=0.4, norm_length=1.0),
+])
+def test_single_state_fast_path_equals_the_batch_path(params):
+    q_r, theta = random_states(100, seed=11)
+    batch = ls.predict_path(q_r, theta, params, 4e-5, 50)
+    for i in range(len(q_r)):
+        single = ls.predict_path(q_r[i], theta[i], params, 4e-5, 50)
+        np.testing.assert_allclose(single, batch[i], rtol=0, atol=1e-12)
+        floats = ls.predict_path_floats(q_r[i], theta[i], params, 4e-5, 50)
+        np.testing.assert_array_equal(np.array(floats), single)
+        np.testing.assert_allclose(ls.step(q_r[i], theta[i], params, 1e-3),
+                                   ls.step(q_r[i:i + 1], theta[i:i + 1],
+                                           params, 1e-3)[0],
+                                   rtol=0, atol=1e-12)
+    # With a stop predicate, too (it sees a batch of one).
+    def stop(batch):
+        return batch[:, 1] > 0.0
+
+    batch = ls.predict_path(q_r, theta, params, 1e-3, 30, stop=stop)
+    for i in range(len(q_r)):
+        np.testing.assert_allclose(
+            ls.predict_path(q_r[i], theta[i], params, 1e-3, 30, stop=stop),
+            batch[i], rtol=0, atol=1e-12)
+
+
+def test_a_single_state_needs_a_scalar_angle():
+    with pytest.raises(ValueError, match="a single q_r needs a scalar "
+                                         "theta_e"):
+        ls.step([0.0, 0.05, 0.0], [0.1, 0.2], PARAMS, STEP)
+    with pytest.raises(ValueError, match="a single q_r needs a scalar "
+                                         "theta_e"):
+        ls.predict_path([0.0, 0.05, 0.0], [0.1, 0.2], PARAMS, STEP, 3)
+
+
+# --- SE(2) helpers -----------------------------------------------------------
+
+def test_wrap_angle_is_in_minus_pi_to_pi_with_pi_mapped_to_minus_pi():
+    assert se2.wrap_angle(math.pi) == -math.pi
+    assert se2.wrap_angle(-math.pi) == -math.pi
+    assert se2.wrap_angle(3 * math.pi) == -math.pi
+    assert se2.wrap_angle(0.0) == 0.0
+    assert se2.wrap_angle(2 * math.pi + 0.5) == pytest.approx(0.5)
+    assert isinstance(se2.wrap_angle(np.float64(7.0)), float)
+    # Just below -pi rounds onto +pi before the fix-up: still in range.
+    below = np.nextafter(-math.pi, -4.0)
+    assert -math.pi <= se2.wrap_angle(below) < math.pi
+    angles = np.concatenate([np.random.default_rng(0).uniform(-50, 50, 10000),
+                             [math.pi, -math.pi, below, 0.0, 5 * math.pi]])
+    wrapped = se2.wrap_angle(angles)
+    assert wrapped.shape == angles.shape
+    assert np.all((-math.pi <= wrapped) & (wrapped < math.pi))
+    np.testing.assert_allclose(np.cos(wrapped), np.cos(angles), atol=1e-12)
+    np.testing.assert_allclose(np.sin(wrapped), np.sin(angles), atol=1e-12)
+    np.testing.assert_array_equal(
+        wrapped, [se2.wrap_angle(float(a)) for a in angles])
+
+
+def test_se2_helpers_agree_with_homogeneous_matrices():
+    rng = np.random.default_rng(2)
+    a = rng.uniform(-1, 1, (50, 3))
+    b = rng.uniform(-1, 1, (50, 3))
+    point = rng.uniform(-1, 1, (50, 2))
+
+    def pose_of(matrix):
+        return np.array([matrix[0, 2], matrix[1, 2],
+                         math.atan2(matrix[1, 0], matrix[0, 0])])
+
+    def same_pose(p, q):
+        np.testing.assert_allclose(p[:2], q[:2], atol=1e-12)
+        assert abs(se2.wrap_angle(p[2] - q[2])) < 1e-12
+
+    for i in range(50):
+        A, B = se2.matrix(a[i]), se2.matrix(b[i])
+        same_pose(se2.compose(a[i], b[i]), pose_of(A @ B))
+        same_pose(se2.inverse(a[i]), pose_of(np.linalg.inv(A)))
+        same_pose(se2.relative(a[i], b[i]), pose_of(np.linalg.inv(A) @ B))
+        same_pose(se2.compose_inverse(a[i], b[i]),
+                  pose_of(A @ np.linalg.inv(B)))
+        homogeneous = np.append(point[i], 1.0)
+        np.testing.assert_allclose(se2.point_in_frame(a[i], point[i]),
+                                   (np.linalg.inv(A) @ homogeneous)[:2],
+                                   atol=1e-12)
+        np.testing.assert_allclose(se2.point_from_frame(a[i], point[i]),
+                                   (A @ homogeneous)[:2], atol=1e-12)
+    # A batch gives the single results row by row.
+    for function in (se2.compose, se2.relative, se2.compose_inverse):
+        batch = function(a, b)
+        for i in range(50):
+            np.testing.assert_allclose(batch[i], function(a[i], b[i]),
+                                       rtol=0, atol=1e-15)
+    np.testing.assert_allclose(se2.inverse(a)[7], se2.inverse(a[7]),
+                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(se2.point_in_frame(a, point)[3],
+                               se2.point_in_frame(a[3], point[3]),
+                               rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match=r"a pose must have shape"):
+        se2.compose([0.0, 1.0], [0.0, 0.0, 0.0])
+
+
+def test_object_pose_is_the_se2_composition():
+    q_r, theta = random_states(10, seed=8)
+    q_e = np.column_stack([np.full(10, 0.1), np.full(10, -0.2), theta])
+    np.testing.assert_allclose(
+        ls.object_pose(q_e, q_r), se2.compose(q_e, se2.inverse(q_r)),
+        atol=1e-15)

@@ -11,13 +11,11 @@ from vib2move_drake.hardware import log as runlog
 from vib2move_drake.hardware.lcm_systems import StatusTimeoutError
 from vib2move_drake.hardware.log import (load_run_log, read_lcm_log,
                                          recording_from_lcmlog)
-from vib2move_drake.hardware.messages import (VibrationCommand,
+from vib2move_drake.devices.messages import (VibrationCommand,
                                               decode_drake_signal)
-from vib2move_drake.hardware.station import (EDGE_SEQ_BASE,
-                                             build_run_diagram,
-                                             run_scenario)
-from vib2move_drake.planner import PlannerParams, Stage
-from vib2move_drake.resources import systems_dir
+from vib2move_drake.hardware.station import EDGE_SEQ_BASE
+from vib2move_drake.planner import Stage
+from vib2move_drake.run import build_run_diagram, run_reconfiguration
 from vib2move_drake.scenario import load_scenario
 
 START = (0.0, -0.02, 0.0)             # finger in the plate, m, m, rad
@@ -25,8 +23,7 @@ GOAL = (0.005, 0.02, 0.2)             # a goal that needs all three stages
 
 
 def _scenario(station="loopback", seed=0, **hardware):
-    scenario = load_scenario(systems_dir() / "loopback.yaml")
-    scenario.station = station
+    scenario = load_scenario(station)        # the bundled scenario
     scenario.seed = seed
     scenario.task.start = list(START)
     scenario.task.goal = list(GOAL)
@@ -39,19 +36,19 @@ def _scenario(station="loopback", seed=0, **hardware):
 def loopback_run(tmp_path_factory):
     path = tmp_path_factory.mktemp("loopback") / "run.lcmlog"
     scenario = _scenario()
-    return scenario, run_scenario(scenario, log_path=path,
+    return scenario, run_reconfiguration(scenario, log_path=path,
                                   record_path=True), path
 
 
 @pytest.fixture(scope="module")
 def sim_run():
-    return run_scenario(_scenario("sim"))
+    return run_reconfiguration(_scenario("sim"))
 
 
 def test_loopback_reaches_the_goal_like_the_sim_of_the_same_seed(
         loopback_run, sim_run):
     scenario, loop, _ = loopback_run
-    params = PlannerParams.from_scenario(scenario)
+    params = scenario.planner
     assert loop.station == "loopback" and loop.scored_on == "true pose"
     assert loop.success, loop.reason
     assert [s["stage"] for s in loop.stages] == [
@@ -59,10 +56,10 @@ def test_loopback_reaches_the_goal_like_the_sim_of_the_same_seed(
     assert loop.vibration_off
     # Scored on the simulated plate's true pose: within the planner's
     # tolerances plus the camera's noise (3 sigma).
-    assert loop.final_error_mm < (params.r_error + 3 * scenario.sensor
+    assert loop.final_error_mm < (params.r_error + 3 * scenario.station.camera
                                   .position_noise) * 1e3
     assert loop.final_error_deg < math.degrees(
-        params.angle_tolerance + 3 * scenario.sensor.angle_noise)
+        params.angle_tolerance + 3 * scenario.station.camera.angle_noise)
     # The same seed in simulation: the same plate, the same camera noise.
     # Both end inside the goal's tolerance, so they are at most twice it
     # apart; timing on the bus (a few ms) is all that differs.
@@ -70,9 +67,9 @@ def test_loopback_reaches_the_goal_like_the_sim_of_the_same_seed(
     a = np.array(loop.final_finger_in_object)
     b = np.array(sim_run.final_finger_in_object)
     assert math.hypot(*(a[:2] - b[:2])) < 2 * (
-        params.r_error + 3 * scenario.sensor.position_noise)
+        params.r_error + 3 * scenario.station.camera.position_noise)
     assert abs(a[2] - b[2]) < 2 * (params.angle_tolerance
-                                   + 3 * scenario.sensor.angle_noise)
+                                   + 3 * scenario.station.camera.angle_noise)
     assert abs(loop.pulses - sim_run.pulses) <= 0.25 * sim_run.pulses
 
 
@@ -91,7 +88,7 @@ def test_the_same_controller_graph_serves_sim_and_loopback():
              for i in range(controller.num_output_ports())],
             sorted(run.connected))
         assert run.station.get_name() == {"sim": "sim_station",
-                                          "loopback": "hardware_station"}[
+                                          "loopback": "loopback_station"}[
             station]
     assert graphs["sim"] == graphs["loopback"]
     assert set(graphs["sim"][5]) == {
@@ -131,8 +128,8 @@ def test_loopback_log_converts_into_a_recording_of_the_run(loopback_run):
     residual = (recording.object_pose_measured[seen]
                 - recording.object_pose[seen])[:, :2]
     rms = math.sqrt(np.mean(residual ** 2))
-    assert 0.5 * scenario.sensor.position_noise < rms < \
-        3 * scenario.sensor.position_noise
+    assert 0.5 * scenario.station.camera.position_noise < rms < \
+        3 * scenario.station.camera.position_noise
     assert 0.0 < recording.vibration.mean() < 0.5
 
 
@@ -166,10 +163,11 @@ def test_pulses_reach_the_pads_with_their_commanded_length(loopback_run):
 
 def test_a_silent_relay_stops_the_run_naming_its_channel(tmp_path):
     scenario = _scenario(vibration_status_timeout=0.3)
+    scenario.station.devices = ["iiwa", "wsg", "tracker"]   # no relay
     path = tmp_path / "silent.lcmlog"
     with pytest.raises(StatusTimeoutError) as error:
-        run_scenario(scenario, log_path=path,
-                     devices=("iiwa", "wsg", "tracker"))
+        run_reconfiguration(scenario, log_path=path,
+                     )
     config = scenario.hardware
     assert error.value.channel == config.vibration_status_channel
     assert "none has ever arrived" in str(error.value)
@@ -190,9 +188,9 @@ def test_the_station_starts_where_the_arm_is(tmp_path):
     # station sends is its measured position (no jump for the guard).
     scenario = _scenario()
     scenario.task.gripper_start = [0.04, -0.03, 0.4]
-    scenario.time_budget = 0.2
+    scenario.planner.time_budget = 0.2
     path = tmp_path / "start.lcmlog"
-    result = run_scenario(scenario, log_path=path)
+    result = run_reconfiguration(scenario, log_path=path)
     assert not result.success and "time budget" in result.reason
     log = load_run_log(path)
     from vib2move_drake.robot.kinematics import ArmKinematics

@@ -5,14 +5,14 @@ import math
 
 import numpy as np
 import pytest
+from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import Simulator
 
 from vib2move_drake import limit_surface
 from vib2move_drake.limit_surface import LimitSurfaceParams
-from vib2move_drake.physics_plant import (PhysicsPlate, PhysicsPlantParams,
-                                          erm_actuation, model_twist_angle,
-                                          patch_moments, planar_twist,
-                                          run_pulses)
+from vib2move_drake.physics import (PhysicsPlate, PhysicsPlantParams,
+                                    erm_actuation, model_twist_angle,
+                                    patch_moments, planar_twist, run_pulses)
 from vib2move_drake.slider import LimitSurfaceSlider
 
 #: Stated bound on the angle between a pulse's twist and the model's A w
@@ -59,13 +59,24 @@ def test_ports_match_the_slider(plate):
 def test_bad_parameters_are_refused_naming_the_field():
     with pytest.raises(ValueError, match=r"grasp_force = -1 N is out of "
                                          r"range; accepted range is"):
-        PhysicsPlantParams(grasp_force=-1.0)
+        PhysicsPlantParams(grasp_force=-1.0).validate()
     with pytest.raises(ValueError, match=r"friction = 5 .*\[0.01, 3\]"):
-        PhysicsPlantParams(friction=5.0)
+        PhysicsPlantParams(friction=5.0).validate()
     with pytest.raises(ValueError, match="pad_shape"):
-        PhysicsPlantParams(pad_shape="square")
+        PhysicsPlantParams(pad_shape="square").validate()
     with pytest.raises(ValueError, match=r"time_step = 0.002 s .*steps per"):
-        PhysicsPlantParams(time_step=2e-3)
+        PhysicsPlantParams(time_step=2e-3).validate()
+
+
+def test_params_load_from_yaml_and_the_plate_validates_them():
+    params = yaml_load_typed(schema=PhysicsPlantParams,
+                             data="grasp_force: 3.0\npad_shape: dome\n")
+    assert params.grasp_force == 3.0 and params.pad_shape == "dome"
+    assert params.friction == PhysicsPlantParams().friction
+    assert params.validate() is params
+    bad = yaml_load_typed(schema=PhysicsPlantParams, data="friction: 5.0\n")
+    with pytest.raises(ValueError, match=r"friction = 5 .*\[0.01, 3\]"):
+        PhysicsPlate(1, bad, settle_time=0.0)
 
 
 def test_coin_motors_spin_in_mirror_senses():
@@ -110,6 +121,7 @@ def test_pad_patch_is_a_uniform_disc_pressed_with_the_grasp_force(plate):
         assert patch["mean_radius"] / 0.015 == pytest.approx(2 / 3, abs=0.01)
 
 
+@pytest.mark.slow
 def test_holds_still_without_vibration(plate):
     """Offset load (torque) and a tilted gripper: drift < 5 um in 1 s."""
     q_e = (0.0, 0.0, 0.35)
@@ -122,6 +134,7 @@ def test_holds_still_without_vibration(plate):
     assert abs(drift[2]) < math.radians(0.01)
 
 
+@pytest.mark.slow
 def test_slides_when_vibrated_and_stops_after(plate):
     context, vibration, simulator = _sim(plate, (0, 0, 0.3),
                                          (0.01, 0.03, 0.0))
@@ -151,6 +164,7 @@ def test_hanging_plate_slides_straight_down(plate):
     assert abs(xi[2]) < math.radians(0.1)
 
 
+@pytest.mark.slow
 def test_twist_direction_agrees_with_the_model(plate):
     context, _, simulator = _sim(plate, (0, 0, 0), (0.0, 0.03, 0.0))
     simulator.AdvanceTo(0.005)

@@ -12,16 +12,19 @@ from pydrake.systems.framework import DiagramBuilder
 from vib2move_drake import ports
 from vib2move_drake.cli import main
 from vib2move_drake.cli.bench import PLANTS
-from vib2move_drake.controller import PIParams, build_controller
-from vib2move_drake.episode import run_episode
-from vib2move_drake.physics_plant import PhysicsPlate
-from vib2move_drake.planner import PlannerParams
+from vib2move_drake.controller import build_controller
+from vib2move_drake.physics import PhysicsPlantParams, PhysicsPlate
 from vib2move_drake.plates import get_plate
 from vib2move_drake.resources import systems_dir
-from vib2move_drake.scenario import PLATE_MODELS, load_scenario
+from vib2move_drake.run import run_reconfiguration
+from vib2move_drake.scenario import load_scenario
+from vib2move_drake.sim_station import LimitSurfacePlate, build_plate
 from vib2move_drake.slider import LimitSurfaceSlider
-from vib2move_drake.station import (build_plate, build_sim_station,
-                                    connect_by_port_name)
+from vib2move_drake.station import connect_by_port_name, make_station
+
+#: The plate configs by the name --plant gives them.
+PLATE_MODELS = {"limit_surface": LimitSurfacePlate,
+                "physics": PhysicsPlantParams}
 
 
 def _names(system, kind):
@@ -33,33 +36,33 @@ def _names(system, kind):
 
 def _scenario(model, **task):
     scenario = load_scenario()
-    scenario.plate.model = model
+    scenario.station.plate = PLATE_MODELS[model]()
     for key, value in task.items():
         setattr(scenario.task, key, list(value))
     return scenario
 
 
 def test_the_scenario_field_picks_the_plate():
-    assert load_scenario().plate.model == "limit_surface"
+    assert isinstance(load_scenario().station.plate, LimitSurfacePlate)
     physics = load_scenario(systems_dir() / "sim_physics.yaml")
-    assert physics.plate.model == "physics"
+    assert isinstance(physics.station.plate, PhysicsPlantParams)
     assert isinstance(build_plate(physics, None), PhysicsPlate)
     assert isinstance(build_plate(load_scenario(), None), LimitSurfaceSlider)
     # The planner's slide-speed estimate is the one fitted on the physics
     # plant, not the limit-surface plate's default.
-    assert physics.plate.slide_speed != load_scenario().plate.slide_speed
-    assert PLANTS == PLATE_MODELS
+    assert physics.planner.slide_speed_estimate != \
+        load_scenario().planner.slide_speed_estimate
+    assert PLANTS == tuple(PLATE_MODELS)
 
 
 def test_bad_plate_model_and_physics_settings_are_refused_naming_them():
-    scenario = _scenario("rigid")
-    with pytest.raises(ValueError, match=r"^plate.model = 'rigid'; accepted "
-                       r"values are \('limit_surface', 'physics'\)$"):
-        build_sim_station(scenario)
-    scenario = load_scenario(data="plate:\n  model: physics\n  physics:\n"
-                                  "    friction: 5.0\n")
-    with pytest.raises(ValueError, match=r"friction = 5 .*\[0.01, 3\]"):
-        build_sim_station(scenario)
+    with pytest.raises(ValueError, match=r"'Rigid' did not match any of "
+                       r"the allowed type options for 'plate'"):
+        load_scenario(data="station: {plate: !Rigid {}}")
+    with pytest.raises(ValueError, match=r"^station.plate.friction = 5 "
+                       r".*\[0.01, 3\]"):
+        load_scenario(data="station:\n  plate: !PhysicsPlantParams\n"
+                           "    friction: 5.0\n")
 
 
 @pytest.mark.parametrize("command", [["bench", "--model"],
@@ -76,15 +79,15 @@ def test_physics_station_has_the_slider_stations_ports_and_the_controller_connec
     connected = {}
     for model in PLATE_MODELS:
         scenario = _scenario(model)
-        station = build_sim_station(scenario)
+        station = make_station(scenario)
         names = (_names(station, "input"), _names(station, "output"))
         connected[model] = names
         builder = DiagramBuilder()
         builder.AddSystem(station)
         controller = builder.AddSystem(build_controller(
             get_plate(1), scenario.task.goal,
-            PlannerParams.from_scenario(scenario),
-            PIParams.from_scenario(scenario)))
+            scenario.planner,
+            scenario.controller))
         assert sorted(connect_by_port_name(builder, station, controller)) \
             == sorted(_names(controller, "input") + names[0])
         builder.Build()
@@ -98,7 +101,7 @@ def test_physics_station_starts_at_rest_where_the_task_says():
     start, gripper = (0.005, -0.04, 0.1), (0.02, -0.01, 0.3)
     scenario = _scenario("physics", start=start, gripper_start=gripper)
     scenario.robot.enabled = False
-    station = build_sim_station(scenario)
+    station = make_station(scenario)
     context = station.CreateDefaultContext()
     station.GetInputPort(ports.GRIPPER_POSE_COMMAND).FixValue(context,
                                                              gripper)
@@ -120,11 +123,11 @@ def test_closed_loop_on_physics_centres_the_plate_and_stops_vibrating():
     the time budget runs out mid-stage the run fails with the pads off."""
     start = (0.0, -0.04, 0.0)
     scenario = _scenario("physics", start=start, goal=(0.01, 0.03, 0.3))
-    scenario.plate.slide_speed = load_scenario(
-        systems_dir() / "sim_physics.yaml").plate.slide_speed
+    scenario.planner.slide_speed_estimate = load_scenario(
+        systems_dir() / "sim_physics.yaml").planner.slide_speed_estimate
     scenario.robot.enabled = False
-    scenario.time_budget = 0.8
-    result = run_episode(scenario, record_path=True)
+    scenario.planner.time_budget = 0.8
+    result = run_reconfiguration(scenario, record_path=True)
     assert not result.success and "time" in result.reason
     assert result.vibration_off
     assert result.pulses >= 2

@@ -1,20 +1,26 @@
 """The stage planner's plain functions: geometry, stage logic, goal checks,
-and the mode machine's safety rules (no Simulator)."""
+the mode machine's safety rules, its parameters, and the end of a run in a
+Simulator."""
 
 import dataclasses
 import math
 
 import numpy as np
 import pytest
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.systems.analysis import Simulator, SimulatorStatus
 
-from vib2move_drake import limit_surface
-from vib2move_drake.planner import (PlannerMemory, PlannerParams, Stage,
-                                    advance_stage, aim_above, check_goal,
+from vib2move_drake import limit_surface, ports
+from vib2move_drake.limit_surface import LimitSurfaceParams
+from vib2move_drake.planner import (ANGLE_COMMAND, Phase, PlannerMemory,
+                                    PlannerParams, Stage, StagePlanner,
+                                    aim_above, check_goal,
                                     correction_error, correction_gain,
                                     goal_target, hang_angle, min_lever_arm,
                                     orientation_angle, orientation_pulse,
-                                    planner_step, predicted_turn, rollout,
-                                    stage2_target, start_memory)
+                                    outcome_message, planner_step,
+                                    predicted_turn, rollout, stage2_target,
+                                    start_memory)
 from vib2move_drake.plates import get_plate
 
 PARAMS = PlannerParams()
@@ -113,9 +119,9 @@ def test_pi_error_is_the_rotation_the_model_did_not_predict():
     # The gain turns metres into a tilt: 1 / h, h the centre of mass's
     # height above the finger.
     q_o = limit_surface.object_pose(q_e, after)
-    assert correction_gain(Stage.GOAL, after, q_e) == pytest.approx(
+    assert correction_gain(Stage.GOAL, after, q_e, PARAMS) == pytest.approx(
         1.0 / (q_o[1] - q_e[1]))
-    assert correction_gain(Stage.ORIENTATION, after, q_e) == 1.0
+    assert correction_gain(Stage.ORIENTATION, after, q_e, PARAMS) == 1.0
 
 
 def test_goal_target_joins_the_ray_from_the_centre_to_the_goal():
@@ -124,25 +130,6 @@ def test_goal_target_joins_the_ray_from_the_centre_to_the_goal():
         (0.0, PARAMS.goal_lookahead))
     assert goal_target((0.0, 0.035, 0.0), goal, PARAMS) == pytest.approx(
         goal[:2])
-
-
-def test_stage_order_and_transitions():
-    goal = (0.01, 0.03, 0.3)
-    assert advance_stage(Stage.CENTRE, (0.0, -0.04, 0.0), goal, PARAMS) \
-        == Stage.CENTRE
-    assert advance_stage(Stage.CENTRE, (0.0, -0.004, 0.0), goal, PARAMS) \
-        == Stage.GOAL
-    # Stages run in order: at the goal point, stage 1 still wants the centre.
-    assert advance_stage(Stage.CENTRE, (0.011, 0.029, 0.29), goal, PARAMS) \
-        == Stage.CENTRE
-    # From stage 2 at the goal point with the wrong angle: orientation.
-    assert advance_stage(Stage.GOAL, (0.011, 0.029, 0.0), goal, PARAMS) \
-        == Stage.ORIENTATION
-    assert advance_stage(Stage.GOAL, (0.011, 0.029, 0.29), goal, PARAMS) \
-        == Stage.DONE
-    # A later stage never goes back to an earlier one.
-    assert advance_stage(Stage.ORIENTATION, (0.0, -0.04, 0.0), goal,
-                         PARAMS) == Stage.ORIENTATION
 
 
 def test_refuses_a_pad_off_the_plate_with_the_numbers():
@@ -237,3 +224,171 @@ def test_a_stage_without_progress_fails_after_its_pulse_budget():
     assert failed.stage == Stage.FAILED
     assert failed.reason == (f"no progress: stage centre still 40.0 mm from "
                              f"its end after {PARAMS.max_stage_pulses} pulses")
+
+
+def test_correction_gain_heights_are_parameters():
+    q_e = np.array([0.0, 0.0, 0.0])
+    low = np.array([0.0, -0.007, 0.0])          # centre of mass 7 mm above
+    assert correction_gain(Stage.CENTRE, low, q_e, PARAMS) == \
+        pytest.approx(1.0 / 0.01)               # h counted as 10 mm
+    params = dataclasses.replace(PARAMS, min_gain_height=0.008)
+    assert correction_gain(Stage.CENTRE, low, q_e, params) == 0.0
+    params = dataclasses.replace(PARAMS, gain_height_floor=0.005)
+    assert correction_gain(Stage.CENTRE, low, q_e, params) == \
+        pytest.approx(1.0 / 0.007)
+
+
+def test_tuning_constants_are_fields_with_the_former_values():
+    assert PARAMS.reaim_angle == math.radians(2.0)
+    assert PARAMS.min_tilt_room == math.radians(1.0)
+    assert (PARAMS.min_gain_height, PARAMS.gain_height_floor) == (0.005, 0.01)
+    assert PARAMS.tilt_range_margin == 0.01
+    assert PARAMS.turn_probe_steps == 8
+    assert PARAMS.clamped_progress_fraction == 0.25
+    assert (PARAMS.drift_angle_fraction, PARAMS.drift_max_pulses) == (0.25, 30)
+    assert (PARAMS.drift_iterations, PARAMS.drift_max_compensation) == \
+        (3, 0.015)
+    assert PARAMS.pass_radius_factor == 2.0
+    # The tilt margin is the one orientation_angle keeps from the range.
+    q_r = np.array([0.03, 0.01, 0.0])
+    params = dataclasses.replace(PARAMS, tilt_range_margin=0.05)
+    assert orientation_angle(q_r, 0.3, params) == pytest.approx(
+        PARAMS.angle_max - 0.05)
+    # The probe's step count changes the rollout, not the answer's sense.
+    coarse = dataclasses.replace(PARAMS, turn_probe_steps=2)
+    q_r = np.array([0.01, 0.03, 0.2])
+    turn = predicted_turn(q_r, hang_angle(q_r) + 0.2, coarse)
+    assert 0.0 < turn < 0.2
+    assert turn != predicted_turn(q_r, hang_angle(q_r) + 0.2, PARAMS)
+
+
+def test_rollout_is_the_models_single_state_path():
+    q_r = np.array([0.01, 0.03, 0.0])
+    path = rollout(q_r, 0.4, PARAMS, 0.1)
+    assert path.shape == (11, 3)
+    expected = limit_surface.predict_path(
+        q_r, 0.4, PARAMS.model, PARAMS.slide_speed_estimate * PARAMS.plan_step,
+        10)
+    np.testing.assert_array_equal(path, expected)
+    q = q_r
+    for row in path[1:]:
+        q = limit_surface.step(q, 0.4, PARAMS.model,
+                               PARAMS.slide_speed_estimate * PARAMS.plan_step)
+        np.testing.assert_array_equal(row, q)
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("r_error", 0.0, "r_error = 0 m is out of range; accepted range is "
+                     "[0.0001, 0.05] m"),
+    ("reaim_angle", 1.0, "reaim_angle = 1 rad is out of range; accepted "
+                         "range is [0, 0.5] rad"),
+    ("min_gain_height", -0.001, "min_gain_height = -0.001 m is out of range"),
+    ("turn_probe_steps", 0, "turn_probe_steps = 0 is out of range; accepted "
+                            "range is [1, 1000]"),
+    ("turn_probe_steps", 2.5, "turn_probe_steps must be a whole number"),
+    ("clamped_progress_fraction", 1.5, "clamped_progress_fraction = 1.5 is "
+                                       "out of range; accepted range is "
+                                       "[0, 1]"),
+    ("drift_max_pulses", 0, "drift_max_pulses = 0 is out of range"),
+    ("pass_radius_factor", 0.5, "pass_radius_factor = 0.5 is out of range"),
+    ("slide_speed_estimate", 0.0, "slide_speed_estimate = 0 m/s is out of "
+                                  "range"),
+    ("model", LimitSurfaceParams(c=2.0), "c = 2 is out of range"),
+])
+def test_bad_planner_parameters_name_the_field_and_range(field, value,
+                                                         message):
+    params = PlannerParams(**{field: value})      # no check until validate
+    with pytest.raises(ValueError) as error:
+        params.validate()
+    assert message in str(error.value)
+    with pytest.raises(ValueError):
+        StagePlanner(PLATE, (0.01, 0.03, 0.3), params)
+
+
+def test_planner_params_load_from_yaml_with_the_model_nested():
+    params = yaml_load_typed(schema=PlannerParams, data="""
+r_error: 0.004
+max_touchups: 2
+reaim_angle: 0.05
+model:
+  c: 0.7
+  pressure_centre: [0.001, 0.0]
+""", defaults=PlannerParams())
+    assert params.validate() is params
+    assert (params.r_error, params.max_touchups, params.reaim_angle) == (
+        0.004, 2, 0.05)
+    assert params.model.c == 0.7
+    assert params.model.pressure_centre == [0.001, 0.0]
+    assert params.model.pad_radius == 0.015       # default kept
+    assert params.time_budget == PARAMS.time_budget
+
+
+def test_min_lever_arm_follows_a_changed_params():
+    params = PlannerParams()
+    lever = min_lever_arm(params)
+    assert lever == min_lever_arm(PlannerParams())
+    params.max_tilt = math.radians(20.0)         # a smaller tilt needs more
+    assert min_lever_arm(params) > lever
+    params.max_tilt = PARAMS.max_tilt
+    params.model.c = 0.4                         # a smaller r c needs less
+    assert min_lever_arm(params) < lever
+
+
+def test_phases_are_an_enum_that_compares_with_their_names():
+    assert [p.value for p in Phase] == ["observe", "aim", "turn", "pulse",
+                                        "settle", "stopped"]
+    assert Phase.PULSE == "pulse" and Phase("turn") is Phase.TURN
+    assert PlannerMemory().phase is Phase.OBSERVE
+    memory = _memory_turned()
+    failed = planner_step(memory, PARAMS.time_budget + 0.01, [0, 0, 0],
+                          [0, 0.04, 0], 0.05, 0.0, PLATE, (0.01, 0.03, 0.3),
+                          PARAMS)
+    assert failed.phase is Phase.STOPPED
+    assert outcome_message(failed).startswith("planner failed: time budget")
+    assert outcome_message(memory) == ""
+
+
+def _planner_simulator(q_r, goal):
+    """A StagePlanner alone, its inputs fixed: the gripper at the origin,
+    the camera seeing the plate with the finger at ``q_r``, fresh."""
+    planner = StagePlanner(PLATE, goal, PARAMS)
+    simulator = Simulator(planner)
+    context = simulator.get_mutable_context()
+    q_e = np.zeros(3)
+    inputs = {ports.GRIPPER_POSE_MEASURED: q_e,
+              ports.OBJECT_POSE_MEASURED: limit_surface.object_pose(q_e, q_r),
+              ports.OBJECT_POSE_AGE: [0.0], ports.VIBRATION_STATE: [0.0],
+              ANGLE_COMMAND: [0.0]}
+    for name, value in inputs.items():
+        planner.GetInputPort(name).FixValue(context, np.asarray(value, float))
+    return planner, simulator, context
+
+
+@pytest.mark.parametrize("q_r, goal, message", [
+    # The pad 50 mm over the plate's edge: the first observation fails.
+    ((0.08, 0.0, 0.0), (0.01, 0.03, 0.3),
+     "planner failed: plate lost: the pad overhangs the plate's edge by "
+     "50.0 mm"),
+    # Within r_error of the centre and of a goal point there, at its angle.
+    ((0.0, 0.0025, 0.0), (0.0, 0.003, 0.0), "planner done: goal reached"),
+])
+def test_the_planner_ends_the_simulation_with_its_message(q_r, goal,
+                                                          message):
+    planner, simulator, context = _planner_simulator(np.array(q_r), goal)
+    status = simulator.AdvanceTo(5.0)
+    assert status.reason() == \
+        SimulatorStatus.ReturnReason.kReachedTerminationCondition
+    assert status.system() is planner
+    assert status.message().startswith(message)
+    assert message in status.FormatMessage()
+    assert context.get_time() < 0.1                   # stopped early
+    memory = planner.memory(context)
+    assert memory.stage in (Stage.DONE, Stage.FAILED)
+    assert memory.phase is Phase.STOPPED
+    assert planner.GetOutputPort(ports.VIBRATION_COMMAND).Eval(
+        context)[0] == 0.0
+    # Advancing again stops at the planner's next update.
+    again = simulator.AdvanceTo(5.0)
+    assert again.reason() == \
+        SimulatorStatus.ReturnReason.kReachedTerminationCondition
+    assert context.get_time() <= status.return_time() + PARAMS.update_period

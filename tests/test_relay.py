@@ -9,10 +9,10 @@ import time
 import pytest
 from gpiozero.pins.mock import MockFactory
 
-from vib2move_drake.hardware import messages as msg
-from vib2move_drake.hardware.config import RelayConfig
+from vib2move_drake.devices import messages as msg
+from vib2move_drake.devices.config import RelayConfig
 from vib2move_drake.hardware.log import LcmLogWriter, read_lcm_log
-from vib2move_drake.hardware.relay import Relay
+from vib2move_drake.devices.relay import Relay
 
 CMD, STATUS = "VIB_CMD", "VIB_STATUS"
 PIN = 17

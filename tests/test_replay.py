@@ -14,7 +14,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
 from vib2move_drake.cli import main
-from vib2move_drake.episode import build_episode_diagram, recording_of
+from vib2move_drake.run import build_run_diagram, recording_of
 from vib2move_drake.recording import (
     SIGNALS, Recording, build_replay_diagram, plate_pose_in_scene,
     scenario_of)
@@ -38,7 +38,7 @@ def run():
     """The first 3.5 s of a robot run with its scene: the scene's plate
     and link-7 poses at TIMES, and the Recording of that run."""
     scenario = _scenario()
-    built = build_episode_diagram(scenario, recording_period=0.01,
+    built = build_run_diagram(scenario, recording_period=0.01,
                                   scene=True)
     simulator = Simulator(built.diagram)
     context = simulator.get_mutable_context()

@@ -8,12 +8,12 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from vib2move_drake import ports
-from vib2move_drake.episode import build_episode_diagram, run_episode
+from vib2move_drake.run import build_run_diagram, run_reconfiguration
 from vib2move_drake.planner import Stage
 from vib2move_drake.recording import Recording
 from vib2move_drake.robot.systems import IIWA_POSITION_COMMAND, POSE_REACHED
 from vib2move_drake.scenario import load_scenario
-from vib2move_drake.station import build_sim_station
+from vib2move_drake.station import make_station
 
 #: The issue's accuracy of the arm's kinematics: 0.1 mm and 0.01 degree.
 POSITION_SPEC = 1e-4
@@ -25,7 +25,7 @@ def _scenario(robot: bool, camera_noise: bool = True):
     scenario.task.goal = [0.01, 0.03, math.radians(17.0)]
     scenario.robot.enabled = robot
     if not camera_noise:
-        scenario.sensor.position_noise = scenario.sensor.angle_noise = 0.0
+        scenario.station.camera.position_noise = scenario.station.camera.angle_noise = 0.0
     return scenario
 
 
@@ -35,7 +35,7 @@ def runs():
     camera, so that a planner decision can only change by the arm (with
     the 1 mm camera noise a few-ms delay changes which noisy image a
     decision reads, and the runs part by a pulse or two)."""
-    return {robot: run_episode(_scenario(robot, camera_noise=False),
+    return {robot: run_reconfiguration(_scenario(robot, camera_noise=False),
                                record=True)
             for robot in (False, True)}
 
@@ -43,9 +43,9 @@ def runs():
 def test_default_scenario_has_the_arm_in_the_loop():
     scenario = load_scenario()
     assert scenario.robot.enabled
-    with_arm = build_sim_station(scenario)
+    with_arm = make_station(scenario)
     scenario.robot.enabled = False
-    without = build_sim_station(scenario)
+    without = make_station(scenario)
     assert with_arm.HasOutputPort(ports.IIWA_POSITION_MEASURED)
     assert with_arm.GetOutputPort(ports.IIWA_POSITION_MEASURED).size() == 7
     assert not without.HasOutputPort(ports.IIWA_POSITION_MEASURED)
@@ -89,7 +89,7 @@ def _finger_at(recording, t):
 
 
 def test_fk_of_the_commanded_joints_is_the_planar_pose_during_a_run():
-    built = build_episode_diagram(_scenario(True))
+    built = build_run_diagram(_scenario(True))
     simulator = Simulator(built.diagram)
     context = simulator.get_mutable_context()
     station = built.station
@@ -141,12 +141,12 @@ def test_an_unreachable_pose_mid_run_ends_it_with_the_pads_off(tmp_path):
     # gripper angles beyond about +-50 deg are not.
     scenario.robot.plane_position = [0.0, 0.785, 0.241]
     log = tmp_path / "run.npz"
-    result = run_episode(scenario, log_path=log)
+    result = run_reconfiguration(scenario, log_path=log)
     assert not result.success
     assert result.reason.startswith("arm: gripper pose")
     assert "unreachable" in result.reason
     assert result.vibration_off
-    assert 0.5 < result.sim_time_s < scenario.time_budget
+    assert 0.5 < result.sim_time_s < scenario.planner.time_budget
     # The log up to the failure was written, ending with the pads off.
     saved = Recording.load(log)
     assert saved.reason == result.reason
@@ -160,7 +160,7 @@ def test_an_unreachable_pose_mid_run_ends_it_with_the_pads_off(tmp_path):
 
 def test_ctrl_c_during_a_pulse_keeps_the_log_and_turns_the_pads_off(
         tmp_path, monkeypatch):
-    import vib2move_drake.station as station_module
+    import vib2move_drake.sim_station as station_module
 
     class Interrupted(station_module.LimitSurfaceSlider):
         """Raises KeyboardInterrupt (as Ctrl-C does) 30 ms into the first
@@ -181,7 +181,7 @@ def test_ctrl_c_during_a_pulse_keeps_the_log_and_turns_the_pads_off(
     monkeypatch.setattr(station_module, "LimitSurfaceSlider", Interrupted)
     log = tmp_path / "partial.npz"
     with pytest.raises(KeyboardInterrupt):
-        run_episode(_scenario(True), log_path=log)
+        run_reconfiguration(_scenario(True), log_path=log)
     saved = Recording.load(log)
     assert saved.reason.startswith("interrupted at t = ")
     assert 1.0 < saved.t[-1] < 10.0

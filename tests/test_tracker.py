@@ -9,18 +9,18 @@ import lcm
 import numpy as np
 import pytest
 
-from vib2move_drake.hardware import messages
-from vib2move_drake.hardware.calibration import (Calibration,
-                                                 save_calibration)
+from vib2move_drake.devices import messages
+from vib2move_drake.devices.calibration import (Calibration,
+                                                save_calibration)
 from vib2move_drake.hardware.log import read_lcm_log
-from vib2move_drake.hardware.synthetic import (look_at, render_tags,
-                                               tag_placements)
-from vib2move_drake.hardware.tags import (CameraModel, fit_planar_pose,
-                                          load_tag_layouts, pixels_to_plane,
-                                          plane_to_pixels, planar_to_plane,
-                                          plate_layout)
-from vib2move_drake.hardware.tracker import (PlateTracker, pose_message,
-                                             run_tracker)
+from vib2move_drake.devices.synthetic import (look_at, render_tags,
+                                              tag_placements)
+from vib2move_drake.devices.tags import (CameraModel, TagDetector,
+                                         fit_planar_pose, load_tag_layouts,
+                                         pixels_to_plane, plane_to_pixels,
+                                         planar_to_plane, plate_layout)
+from vib2move_drake.devices.tracker import (PlateTracker, pose_message,
+                                            run_tracker)
 
 CAMERA = CameraModel(920.0, 920.0, 639.5, 359.5, 1280, 720)  # D415 at 720p
 # Camera 0.38 m in front of the plane, 12 deg off its normal.
@@ -175,7 +175,6 @@ def test_write_tags_makes_printable_tags_the_detector_reads(tmp_path):
     assert written == ["tag36h11_000_30mm.png", "tag36h11_060_16mm.png",
                        "tag36h11_061_16mm.png", "tag36h11_062_16mm.png",
                        "tag36h11_063_16mm.png"]
-    from vib2move_drake.hardware.tags import TagDetector
     image = cv2.imread(str(tmp_path / "tag36h11_061_16mm.png"),
                        cv2.IMREAD_GRAYSCALE)
     image = cv2.copyMakeBorder(image, 20, 20, 20, 20, cv2.BORDER_CONSTANT,

@@ -25,8 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from vib2move_drake import limit_surface
-from vib2move_drake.planner import PlannerParams, check_goal, wrap_angle
+from vib2move_drake.planner import PlannerParams, check_goal
 from vib2move_drake.plates import PlateSpec, load_plates
+from vib2move_drake.run import run_reconfiguration
+from vib2move_drake.se2 import wrap_angle
+from vib2move_drake.sim_station import LimitSurfacePlate, sample_variation
 
 #: Goals lie within this distance (m) and angle (rad) of the start (paper).
 GOAL_DISTANCE = 0.05
@@ -78,7 +81,7 @@ class Trial:
 def make_trials(scenario, trials: int, seed: int, plate_ids=None
                 ) -> list[Trial]:
     """The bench's trials, reproducible from ``seed``."""
-    params = PlannerParams.from_scenario(scenario)
+    params = scenario.planner.validate()
     plates = load_plates()
     out = []
     for plate_id in plate_ids or sorted(plates):
@@ -102,10 +105,9 @@ def _scenario_for(scenario, trial: Trial):
 
 def run_trial(args) -> dict:
     """Runs one trial; returns its CSV/JSON row (mm, degrees, s)."""
-    from vib2move_drake.episode import run_episode
     scenario, trial, record_path = args
-    result = run_episode(_scenario_for(scenario, trial),
-                         record_path=record_path)
+    result = run_reconfiguration(_scenario_for(scenario, trial),
+                                 record_path=record_path)
     row = {"plate": trial.plate_id, "trial": trial.trial,
            "seed": trial.seed,
            "start_x_mm": trial.start[0] * 1e3,
@@ -154,6 +156,14 @@ def run_trials(scenario, trials: list[Trial], *, processes: int = 2,
     if bar:
         bar.close()
     return rows
+
+
+def is_ideal(scenario) -> bool:
+    """The simulated plate is exactly the planner's model (a limit-surface
+    plate with its variation off)."""
+    plate = scenario.simulated_plate
+    return isinstance(plate, LimitSurfacePlate) and not \
+        plate.variation.enabled
 
 
 def rmse(values) -> float:
@@ -256,7 +266,7 @@ def run_bench(scenario, *, trials: int = 10, seed: int = 0,
     if out_dir is not None:
         files = write_outputs(rows, table, out_dir, meta={
             "seed": seed, "trials_per_plate": trials,
-            "ideal": not scenario.variation.enabled,
+            "ideal": is_ideal(scenario),
             "processes": processes, "wall_time_s": wall,
             "paper": PAPER_TABLE_II})
     return {"table": table,
@@ -280,17 +290,19 @@ def model_bench(scenario, *, pulses: int = PAPER_TABLE_I["pulses"],
     model vs true plate, and -- ``with_camera`` -- vs the camera's
     measurement of the true plate (noise on both ends of the pulse).
     """
-    from vib2move_drake.scenario import sample_variation
-    params = PlannerParams.from_scenario(scenario)
+    params = scenario.planner.validate()
     model = params.model
+    plate_config = scenario.simulated_plate
+    if not isinstance(plate_config, LimitSurfacePlate):
+        raise ValueError("Table I against the limit-surface plate needs a "
+                         "station with a LimitSurfacePlate")
     plates = load_plates()
     ids = sorted(plates)
     rng = np.random.default_rng([seed, 1])
-    steps = int(round(scenario.planner.pulse_duration
-                      / scenario.plate.update_period))
-    delta = scenario.plate.slide_speed * scenario.plate.update_period
+    steps = int(round(params.pulse_duration / plate_config.update_period))
+    delta = plate_config.slide_speed * plate_config.update_period
     pos_err, ang_err, cam_pos, cam_ang = [], [], [], []
-    sensor = scenario.sensor
+    sensor = scenario.station.camera
     for i in range(pulses):
         plate = plates[ids[int(rng.integers(len(ids)))]]
         pad = model.pad_radius
@@ -298,9 +310,9 @@ def model_bench(scenario, *, pulses: int = PAPER_TABLE_I["pulses"],
         q = np.array([rng.uniform(-hx, hx), rng.uniform(-hy, hy),
                       rng.uniform(-GOAL_ANGLE, GOAL_ANGLE)])
         theta = rng.uniform(params.angle_min, params.angle_max)
-        s = copy.deepcopy(scenario)
-        s.seed = int(rng.integers(2 ** 31))
-        variation = sample_variation(s, plate.anisotropy)
+        variation = sample_variation(plate_config.variation,
+                                     int(rng.integers(2 ** 31)),
+                                     plate.anisotropy)
         truth = variation.apply(model)
         factors = variation.step_factors(steps)
         predicted = limit_surface.predict_path(q, theta, model, delta,
@@ -329,7 +341,7 @@ def model_bench(scenario, *, pulses: int = PAPER_TABLE_I["pulses"],
                                             - seen_end[2])))
     out = {"pulses": pulses, "pulse_duration_s":
            scenario.planner.pulse_duration,
-           "ideal": not scenario.variation.enabled,
+           "ideal": is_ideal(scenario),
            "rmse_position_mm": rmse(pos_err) * 1e3,
            "rmse_orientation_deg": math.degrees(rmse(ang_err)),
            "paper": PAPER_TABLE_I}

@@ -26,13 +26,15 @@ kept from stage 1 into stage 2 (the same offset) and reset on any other
 stage change, clamped to ``integral_limit`` (anti-windup),
 and frozen while the output is saturated at the angle range in the
 direction of the error.  The output is feedforward + gain (kp e + integral),
-the correction clamped to +-``correction_limit`` rad and the angle to
-[angle_min, angle_max].  The integral used for observation k holds e_0 ..
+the correction clamped to +-``correction_limit`` rad and the angle to the
+planner's range [angle_min, angle_max].  The integral used for observation k holds e_0 ..
 e_{k-1}.
 """
 
-from __future__ import annotations
+# No `from __future__ import annotations`: yaml_load_typed reads PIParams'
+# field types at run time.
 
+import copy
 import dataclasses
 import math
 
@@ -48,91 +50,98 @@ from vib2move_drake.plates import PlateSpec
 from vib2move_drake.validation import check_range
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass
 class PIParams:
-    """Gains per stage (centre, goal, orientation).
+    """The PI's gains per stage (centre, goal, orientation), SI.
 
-    kp, ki: per unit of error (m in stages 1-2, rad in stage 3), ki per
-    observation; correction_limit: bound on gain (kp e + integral), rad;
-    integral_limit: bound on the integral, in the error's unit (None: the
-    correction limit); angle_min, angle_max: the gripper's angle range, rad;
-    update_period: s.
+    A plain mutable dataclass (a scenario's ``controller:`` section can be
+    one, filled by ``yaml_load_typed``); :class:`PIController` calls
+    :meth:`validate`.  The angle range and the update period are the
+    planner's (:class:`~vib2move_drake.planner.PlannerParams`), passed to
+    :class:`PIController` by :func:`build_controller`.
+
+    Attributes:
+        kp, ki: per unit of error (m in stages 1-2, rad in stage 3), ki per
+            observation; each in [0, 10].
+        correction_limit: bound on gain (kp e + integral), rad.
+        integral_limit: bound on the integral, in the error's unit (m, m,
+            rad).
     """
-    kp: tuple = (0.3, 0.3, 0.0)
-    ki: tuple = (0.5, 0.5, 0.5)
-    correction_limit: tuple = (0.3, 0.3, math.radians(30.0))
-    integral_limit: tuple | None = None
-    angle_min: float = -1.2
-    angle_max: float = 1.5
-    update_period: float = 0.01
+    kp: list[float] = dataclasses.field(
+        default_factory=lambda: [0.3, 0.3, 0.0])
+    ki: list[float] = dataclasses.field(
+        default_factory=lambda: [0.5, 0.5, 0.5])
+    correction_limit: list[float] = dataclasses.field(
+        default_factory=lambda: [0.3, 0.3, math.radians(30.0)])
+    integral_limit: list[float] = dataclasses.field(
+        default_factory=lambda: [0.005, 0.005, math.radians(30.0)])
 
-    def __post_init__(self):
-        for name in ("kp", "ki", "correction_limit"):
-            value = tuple(float(v) for v in getattr(self, name))
-            if len(value) != 3:
+    def validate(self) -> "PIParams":
+        """Returns self; ValueError naming the first field (and index) with
+        a wrong count or a value out of [0, 10]."""
+        for name in ("kp", "ki", "correction_limit", "integral_limit"):
+            value = getattr(self, name)
+            try:
+                values = [float(v) for v in value]
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be 3 numbers (one per "
+                                 f"stage), got {value!r}") from None
+            if len(values) != 3:
                 raise ValueError(f"{name} must have 3 values (one per "
                                  f"stage), got {value!r}")
-            for i, v in enumerate(value):
+            for i, v in enumerate(values):
                 check_range(f"{name}[{i}]", v, 0.0, 10.0)
-            object.__setattr__(self, name, value)
-        if self.integral_limit is None:
-            object.__setattr__(self, "integral_limit",
-                               self.correction_limit)
-        limit = tuple(float(v) for v in self.integral_limit)
-        if len(limit) != 3:
-            raise ValueError(f"integral_limit must have 3 values (one per "
-                             f"stage), got {limit!r}")
-        for i, v in enumerate(limit):
-            check_range(f"integral_limit[{i}]", v, 0.0, 10.0)
-        object.__setattr__(self, "integral_limit", limit)
-        if not self.angle_min < self.angle_max:
-            raise ValueError(f"angle_min {self.angle_min:g} rad must be "
-                             f"below angle_max {self.angle_max:g} rad")
-
-    @classmethod
-    def from_scenario(cls, scenario) -> "PIParams":
-        c = scenario.controller
-        return cls(kp=tuple(c.kp), ki=tuple(c.ki),
-                   correction_limit=tuple(c.correction_limit),
-                   integral_limit=tuple(c.integral_limit),
-                   angle_min=scenario.planner.angle_min,
-                   angle_max=scenario.planner.angle_max,
-                   update_period=scenario.planner.update_period)
+        return self
 
     def without_integral(self) -> "PIParams":
-        """The same controller with ki = 0 (proportional only)."""
-        return dataclasses.replace(self, ki=(0.0, 0.0, 0.0))
+        """A copy with ki = 0 (proportional only)."""
+        return dataclasses.replace(copy.deepcopy(self), ki=[0.0, 0.0, 0.0])
+
+
+def check_angle_range(angle_min: float, angle_max: float):
+    """Returns (angle_min, angle_max) as floats; ValueError unless
+    -pi <= angle_min < angle_max <= pi (rad)."""
+    low = check_range("angle_min", angle_min, -math.pi, math.pi, "rad")
+    high = check_range("angle_max", angle_max, -math.pi, math.pi, "rad")
+    if not low < high:
+        raise ValueError(f"angle_min {low:g} rad must be below angle_max "
+                         f"{high:g} rad")
+    return low, high
 
 
 def pi_output(error: float, feedforward: float, integral: float,
-              stage: int, params: PIParams, gain: float = 1.0) -> float:
+              stage: int, params: PIParams, angle_range,
+              gain: float = 1.0) -> float:
     """The commanded gripper angle, rad: feedforward + gain (kp e +
-    integral), the correction clamped to the correction limit (stages other
-    than 1-3: feedforward)."""
+    integral), the correction clamped to the correction limit and the angle
+    to ``angle_range`` = (angle_min, angle_max), rad (stages other than 1-3:
+    the clamped feedforward)."""
+    low, high = angle_range
     if not 1 <= stage <= 3:
-        return min(max(feedforward, params.angle_min), params.angle_max)
+        return min(max(feedforward, low), high)
     i = stage - 1
     limit = params.correction_limit[i]
     correction = min(max(gain * (params.kp[i] * error + integral), -limit),
                      limit)
-    return min(max(feedforward + correction, params.angle_min),
-               params.angle_max)
+    return min(max(feedforward + correction, low), high)
 
 
 def pi_integrate(error: float, feedforward: float, integral: float,
-                 stage: int, params: PIParams, gain: float = 1.0) -> float:
+                 stage: int, params: PIParams, angle_range,
+                 gain: float = 1.0) -> float:
     """The integral after one observation with ``error``, with anti-windup:
     clamped to the integral limit, and not grown while the output sits at
-    the angle range in the direction the error pushes it."""
+    the end of ``angle_range`` = (angle_min, angle_max), rad, in the
+    direction the error pushes it."""
     if not 1 <= stage <= 3:
         return 0.0
+    low, high = angle_range
     i = stage - 1
     limit = params.integral_limit[i]
     new = min(max(integral + params.ki[i] * error, -limit), limit)
     raw = feedforward + gain * (params.kp[i] * error + new)
     push = gain * error
-    if (raw > params.angle_max and push > 0) or (
-            raw < params.angle_min and push < 0):
+    if (raw > high and push > 0) or (raw < low and push < 0):
         return integral
     return new
 
@@ -152,13 +161,20 @@ class PIController(LeafSystem):
     unconnected it must be fixed, build_controller connects it).  Output
     port: angle_command (1, rad).
     Discrete state: (integral rad, last sample, last stage); a periodic
-    discrete update integrates once per new sample; a stage change resets
-    it except stage 1 into 2 (:func:`carries_integral`).  See the module docstring for the error and the gains.
+    discrete update every ``update_period`` s integrates once per new
+    sample; a stage change resets it except stage 1 into 2
+    (:func:`carries_integral`).  The output is clamped to [angle_min,
+    angle_max], rad (the planner's range).  See the module docstring for
+    the error and the gains.
     """
 
-    def __init__(self, params: PIParams | None = None):
+    def __init__(self, params: PIParams, *, angle_min: float,
+                 angle_max: float, update_period: float):
         super().__init__()
-        self._params = params or PIParams()
+        self._params = params.validate()
+        self._angle_range = check_angle_range(angle_min, angle_max)
+        update_period = check_range("update_period", update_period, 1e-4,
+                                    1.0, "s")
         self._error = self.DeclareVectorInputPort(PI_ERROR, 1)
         self._ff = self.DeclareVectorInputPort(PI_FEEDFORWARD, 1)
         self._sample = self.DeclareVectorInputPort(PI_SAMPLE, 1)
@@ -172,11 +188,16 @@ class PIController(LeafSystem):
                 self._stage.ticket(), self._gain.ticket(),
                 self.discrete_state_ticket(self._state)})
         self.DeclarePeriodicDiscreteUpdateEvent(
-            self._params.update_period, 0.0, self._update)
+            update_period, 0.0, self._update)
 
     @property
     def params(self) -> PIParams:
         return self._params
+
+    @property
+    def angle_range(self) -> tuple:
+        """(angle_min, angle_max), rad."""
+        return self._angle_range
 
     def integral(self, context) -> float:
         """The integral term, rad."""
@@ -193,7 +214,7 @@ class PIController(LeafSystem):
             float(self._error.Eval(context)[0]),
             float(self._ff.Eval(context)[0]),
             self._integral_now(context, stage), stage, self._params,
-            float(self._gain.Eval(context)[0])))
+            self._angle_range, float(self._gain.Eval(context)[0])))
 
     def _update(self, context, discrete_state):
         sample = self._sample.Eval(context)[0]
@@ -205,7 +226,7 @@ class PIController(LeafSystem):
             float(self._error.Eval(context)[0]),
             float(self._ff.Eval(context)[0]),
             self._integral_now(context, stage), stage, self._params,
-            float(self._gain.Eval(context)[0]))
+            self._angle_range, float(self._gain.Eval(context)[0]))
         discrete_state.get_mutable_vector(self._state).SetFromVector(
             [integral, sample, stage])
         return EventStatus.Succeeded()
@@ -222,20 +243,23 @@ def build_controller(plate: PlateSpec, goal,
                      pi_params: PIParams | None = None):
     """The controller Diagram: StagePlanner + PIController.
 
-    ``goal`` is the relative pose q_g (m, m, rad).  Inputs and outputs are
-    exported under the station's port names (vib2move_drake.ports), plus the
-    output ``stage``; connect it with
-    :func:`vib2move_drake.station.connect_by_port_name`.
+    ``goal`` is the relative pose q_g (m, m, rad); ``None`` parameters are
+    the defaults.  The PI gets the planner's angle range and update period.
+    Inputs and outputs are exported under the station's port names
+    (vib2move_drake.ports), plus the output ``stage``; connect it with
+    :func:`vib2move_drake.station.connect_by_port_name`.  The planner ends
+    a simulation when the run is over (see :class:`StagePlanner`).
     """
-    planner_params = planner_params or PlannerParams()
-    if pi_params is None:
-        pi_params = PIParams(angle_min=planner_params.angle_min,
-                             angle_max=planner_params.angle_max,
-                             update_period=planner_params.update_period)
+    planner_params = (PlannerParams() if planner_params is None
+                      else planner_params)
+    pi_params = PIParams() if pi_params is None else pi_params
     builder = DiagramBuilder()
     planner = builder.AddNamedSystem(
         "planner", StagePlanner(plate, goal, planner_params))
-    pi = builder.AddNamedSystem("pi", PIController(pi_params))
+    pi = builder.AddNamedSystem("pi", PIController(
+        pi_params, angle_min=planner_params.angle_min,
+        angle_max=planner_params.angle_max,
+        update_period=planner_params.update_period))
     for name in (PI_ERROR, PI_FEEDFORWARD, PI_SAMPLE, STAGE, PI_GAIN):
         builder.Connect(planner.GetOutputPort(name), pi.GetInputPort(name))
     builder.Connect(pi.GetOutputPort(ANGLE_COMMAND),

@@ -1,6 +1,6 @@
 """The quasi-static sliding model of Vib2Move: an ellipsoidal limit surface.
 
-Conventions (see DESIGN.md):
+Conventions (``docs/model.md`` describes them and the equations):
 
 * P is the vertical working plane, x horizontal, y up, gravity along -y.
 * ``q_r = (x, y, phi)`` is the finger (gripper contact frame E) in the plate
@@ -30,9 +30,9 @@ instantaneous centre of rotation for that step.
 Every function takes a batch (arrays of shape (n, 3) and (n,)) as well as a
 single state (shape (3,) and a scalar); the single state is computed with
 Python's ``math`` on floats, the batch with numpy, from the same formulas.
+:func:`step` and :func:`predict_path` have a scalar fast path for a single
+state (:func:`predict_path_floats`), which the planner's rollouts use.
 """
-
-from __future__ import annotations
 
 import dataclasses
 import math
@@ -40,12 +40,17 @@ from typing import Callable
 
 import numpy as np
 
+from vib2move_drake import se2
 from vib2move_drake.validation import check_range
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass
 class LimitSurfaceParams:
     """Parameters of the fingertip patch and of the sliding update (SI).
+
+    A plain mutable dataclass (``yaml_load_typed`` fills it); call
+    :meth:`validate` after changing it.  The model functions read the
+    attributes on every call, so a changed value takes effect at once.
 
     Attributes:
         pad_radius: r, radius of the pad's contact patch, m (paper: 0.015).
@@ -55,8 +60,8 @@ class LimitSurfaceParams:
         a1, a2: force semi-axes of the limit surface along the plate's x and
             y axes (isotropic friction: 1, 1).  The anisotropy belongs to the
             plate's surface, so its axes turn with the plate.
-        pressure_centre: (x, y) of the pressure centre C in the gripper
-            contact frame E, m (paper: the pad's geometric centre, (0, 0)).
+        pressure_centre: [x, y] of the pressure centre C in the gripper
+            contact frame E, m (paper: the pad's geometric centre, [0, 0]).
         modified: True for the paper's modified update k = 1/(w^T A w),
             False for the plain update k = 1.
         norm_length: the length, m, that weighs the torque row in the
@@ -67,25 +72,30 @@ class LimitSurfaceParams:
     c: float = 0.6
     a1: float = 1.0
     a2: float = 1.0
-    pressure_centre: tuple[float, float] = (0.0, 0.0)
+    pressure_centre: list[float] = dataclasses.field(
+        default_factory=lambda: [0.0, 0.0])
     modified: bool = True
     norm_length: float = 1e-3
 
-    def __post_init__(self):
+    def validate(self) -> "LimitSurfaceParams":
+        """Returns self; ValueError naming the first field out of its range."""
         check_range("pad_radius", self.pad_radius, 1e-4, 0.1, "m")
         check_range("c", self.c, 0.05, 1.0, "")
         check_range("a1", self.a1, 0.05, 20.0, "")
         check_range("a2", self.a2, 0.05, 20.0, "")
         check_range("norm_length", self.norm_length, 1e-6, 10.0, "m")
-        if len(self.pressure_centre) != 2:
+        try:
+            count = len(self.pressure_centre)
+        except TypeError:
+            count = None
+        if count != 2:
             raise ValueError(
-                f"pressure_centre must be an (x, y) pair in metres, got "
+                f"pressure_centre must be an [x, y] pair in metres, got "
                 f"{self.pressure_centre!r}")
         for name, value in zip(("x", "y"), self.pressure_centre):
             check_range(f"pressure_centre {name}", value,
-                         -self.pad_radius, self.pad_radius, "m")
-        object.__setattr__(self, "pressure_centre",
-                           tuple(float(v) for v in self.pressure_centre))
+                        -self.pad_radius, self.pad_radius, "m")
+        return self
 
     @property
     def torsion_radius(self) -> float:
@@ -217,6 +227,63 @@ def _twist(w, aw, params, delta, m):
     return [a * scale for a in aw]
 
 
+def _constants(params: LimitSurfaceParams):
+    """The parameters a step reads, as floats, taken once per call (a
+    mutated ``params`` is read again on the next call)."""
+    cx, cy = params.pressure_centre
+    return (float(cx), float(cy), 1.0 / params.a1 ** 2, 1.0 / params.a2 ** 2,
+            params.torsion_radius ** 2, params.norm_length,
+            bool(params.modified))
+
+
+def _step_floats(x, y, phi, theta, delta, constants):
+    """One step of a single state on Python floats: (x, y, phi) after it.
+
+    The same formulas, in the same order, as the generic path of
+    :func:`_load_and_surface`, :func:`_twist` and :func:`step` (so the
+    result is the same to the last bit), written out for speed.
+    """
+    cx, cy, ia1, ia2, rc2, norm_length, modified = constants
+    cos, sin = math.cos, math.sin
+    cphi, sphi = cos(phi), sin(phi)
+    cox = -(cphi * x + sphi * y) - cx
+    coy = -(-sphi * x + cphi * y) - cy
+    cth, sth = cos(theta), sin(theta)
+    tau = -(cth * cox - sth * coy)
+    fx, fy = -sth, -cth
+    axy = -cphi * sphi * (ia1 - ia2)
+    awx = (cphi * cphi * ia1 + sphi * sphi * ia2) * fx + axy * fy
+    awy = axy * fx + (sphi * sphi * ia1 + cphi * cphi * ia2) * fy
+    awt = tau / rc2
+    scale = delta / math.sqrt(awx ** 2 + awy ** 2 + (awt * norm_length) ** 2)
+    if modified:
+        scale = scale / (fx * awx + fy * awy + tau * awt)
+    vx, vy, om = awx * scale, awy * scale, awt * scale
+    c_om, s_om = cos(om), sin(om)
+    sinc = s_om / om if om != 0.0 else 1.0
+    half = 0.5 * om
+    vers = half * (sin(half) / half if half != 0.0 else 1.0) ** 2
+    tx = sinc * vx - vers * vy
+    ty = vers * vx + sinc * vy
+    eox = cx + c_om * cox - s_om * coy + tx
+    eoy = cy + s_om * cox + c_om * coy + ty
+    phi_new = phi - om
+    c_new, s_new = cos(phi_new), sin(phi_new)
+    return (-(c_new * eox - s_new * eoy), -(s_new * eox + c_new * eoy),
+            phi_new)
+
+
+def _single_state(q_r, theta_e):
+    """(x, y, phi, theta) as floats for one state, else None (a batch)."""
+    q = np.asarray(q_r, dtype=float)
+    if q.shape != (3,):
+        return None
+    theta = np.asarray(theta_e, dtype=float)
+    if theta.size != 1:
+        raise ValueError("a single q_r needs a scalar theta_e")
+    return float(q[0]), float(q[1]), float(q[2]), float(theta.reshape(()))
+
+
 def step(q_r, theta_e, params: LimitSurfaceParams, delta):
     """One vibration step: the finger pose in the plate frame afterwards.
 
@@ -224,9 +291,12 @@ def step(q_r, theta_e, params: LimitSurfaceParams, delta):
     the nominal step length, m (scalar or (n,)).  Returns q_r' with the shape
     of ``q_r``.
     """
+    single = _single_state(q_r, theta_e) if np.ndim(q_r) == 1 else None
+    if single is not None:
+        return np.array(_step_floats(*single, float(delta),
+                                     _constants(params)))
     x, y, phi, theta, m, single = _split(q_r, theta_e)
-    if not single:
-        delta = np.asarray(delta, dtype=float)
+    delta = np.asarray(delta, dtype=float)
     cox, coy, w, aw = _load_and_surface(x, y, phi, theta, params, m)
     vx, vy, om = _twist(w, aw, params, delta, m)
     # SE(2) exponential of the twist at C: rotation om and translation V v,
@@ -249,6 +319,25 @@ def step(q_r, theta_e, params: LimitSurfaceParams, delta):
     return _pack([x_new, y_new, phi_new], single)
 
 
+def predict_path_floats(q_r, theta_e: float, params: LimitSurfaceParams,
+                        delta: float, steps: int
+                        ) -> list[tuple[float, float, float]]:
+    """:func:`predict_path` of one state on Python floats (its fast path).
+
+    ``q_r`` is one pose (x, y, phi), m, m, rad; ``theta_e`` a scalar, rad;
+    ``delta`` the step, m.  Returns the list of ``steps + 1`` poses
+    (x, y, phi), the start first.
+    """
+    x, y, phi = (float(v) for v in q_r)
+    theta, delta = float(theta_e), float(delta)
+    constants = _constants(params)
+    path = [(x, y, phi)]
+    for _ in range(int(steps)):
+        x, y, phi = _step_floats(x, y, phi, theta, delta, constants)
+        path.append((x, y, phi))
+    return path
+
+
 def predict_path(q_r, theta_e, params: LimitSurfaceParams, delta, steps,
                  stop: Callable[[np.ndarray], np.ndarray] | None = None):
     """The finger's path in the plate frame while the gripper holds still.
@@ -267,7 +356,23 @@ def predict_path(q_r, theta_e, params: LimitSurfaceParams, delta, steps,
     if steps < 0:
         raise ValueError(f"steps = {steps} must be >= 0")
     q = np.asarray(q_r, dtype=float)
-    single = q.ndim == 1
+    single = _single_state(q, theta_e) if q.ndim == 1 else None
+    if single is not None:
+        if stop is None:
+            return np.array(predict_path_floats(q, single[3], params, delta,
+                                                steps))
+        x, y, phi, theta = single
+        delta, constants = float(delta), _constants(params)
+        path = [(x, y, phi)]
+        moving = True
+        for _ in range(steps):
+            if moving and bool(np.asarray(stop(np.array([[x, y, phi]])),
+                                          dtype=bool).reshape(-1)[0]):
+                moving = False
+            if moving:
+                x, y, phi = _step_floats(x, y, phi, theta, delta, constants)
+            path.append((x, y, phi))
+        return np.array(path)
     batch = np.atleast_2d(q).copy()
     theta = np.broadcast_to(np.asarray(theta_e, dtype=float), batch.shape[:1])
     path = np.empty((batch.shape[0], steps + 1, 3))
@@ -279,7 +384,7 @@ def predict_path(q_r, theta_e, params: LimitSurfaceParams, delta, steps,
         if moving.any():
             batch[moving] = step(batch[moving], theta[moving], params, delta)
         path[:, i] = batch
-    return path[0] if single else path
+    return path[0] if q.ndim == 1 else path
 
 
 def instantaneous_centre(q_r, theta_e, params: LimitSurfaceParams):
@@ -301,26 +406,16 @@ def instantaneous_centre(q_r, theta_e, params: LimitSurfaceParams):
 def object_pose(q_e, q_r):
     """The plate's pose q_o in P from the gripper pose q_e and q_r.
 
-    theta_o = theta_e - phi and p_o = p_e - R(theta_o) p_r.  Shapes (3,) or
-    (n, 3); m, m, rad.
+    theta_o = theta_e - phi and p_o = p_e - R(theta_o) p_r, i.e.
+    X_PO = X_PE X_OE^-1.  Shapes (3,) or (n, 3); m, m, rad.
     """
-    q_e = np.asarray(q_e, dtype=float)
-    q_r = np.asarray(q_r, dtype=float)
-    theta_o = q_e[..., 2] - q_r[..., 2]
-    c, s = np.cos(theta_o), np.sin(theta_o)
-    x = q_e[..., 0] - (c * q_r[..., 0] - s * q_r[..., 1])
-    y = q_e[..., 1] - (s * q_r[..., 0] + c * q_r[..., 1])
-    return np.stack([x, y, theta_o], axis=-1)
+    return se2.compose_inverse(q_e, q_r)
 
 
 def finger_in_object(q_e, q_o):
-    """The inverse of :func:`object_pose`: q_r from q_e and q_o (m, rad)."""
-    q_e = np.asarray(q_e, dtype=float)
-    q_o = np.asarray(q_o, dtype=float)
-    phi = q_e[..., 2] - q_o[..., 2]
-    c, s = np.cos(q_o[..., 2]), np.sin(q_o[..., 2])
-    dx, dy = q_e[..., 0] - q_o[..., 0], q_e[..., 1] - q_o[..., 1]
-    return np.stack([c * dx + s * dy, -s * dx + c * dy, phi], axis=-1)
+    """The inverse of :func:`object_pose`: q_r = X_OE = X_PO^-1 X_PE from
+    q_e and q_o (m, rad)."""
+    return se2.relative(q_o, q_e)
 
 
 def is_near_rotation(q_r, theta_e, params: LimitSurfaceParams):

@@ -6,7 +6,7 @@ angle), then DONE; or FAILED with a reason.  Every step is the paper's three
 primitives: turn the gripper with the plate stuck (vibration off), hold still
 and vibrate one pulse, then settle and observe the plate on the camera.
 
-Frames and symbols as in DESIGN.md: ``q_e`` gripper contact centre in P,
+Frames and symbols as in ``docs/model.md``: ``q_e`` gripper contact centre in P,
 ``q_o`` plate centre of mass in P, ``q_r = (x, y, phi)`` the finger in the
 plate frame, the goal ``q_g`` a relative pose.  The gripper turns about the
 contact centre, so turning changes theta_e and leaves q_r unchanged.
@@ -20,10 +20,13 @@ C) so gravity's lever arm swings the plate towards the goal angle.
 
 The logic is in plain functions (testable without a Simulator); the
 :class:`StagePlanner` system keeps its mode machine in abstract state,
-changed by a periodic unrestricted update event.
+changed by a periodic unrestricted update event.  When the run ends (DONE
+or FAILED) that event requests termination, so ``Simulator.AdvanceTo``
+returns early with the planner's message.
 """
 
-from __future__ import annotations
+# No `from __future__ import annotations`: yaml_load_typed reads
+# PlannerParams' field types at run time.
 
 import dataclasses
 import enum
@@ -37,6 +40,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from vib2move_drake import limit_surface, ports
 from vib2move_drake.limit_surface import LimitSurfaceParams
 from vib2move_drake.plates import PlateSpec
+from vib2move_drake.se2 import point_in_frame, wrap_angle
 from vib2move_drake.validation import check_range
 
 
@@ -49,6 +53,35 @@ class Stage(enum.IntEnum):
     FAILED = 5
 
 
+class Phase(str, enum.Enum):
+    """Where the planner is within one step of a stage (a string, so it
+    compares equal to its value, e.g. ``Phase.PULSE == "pulse"``).
+
+    The primitives of a step run in this order: OBSERVE, AIM, TURN, PULSE,
+    SETTLE, then OBSERVE again; STOPPED once the run has ended.
+    """
+    #: Wait for a plate pose taken after the plate settled, then decide: the
+    #: stage transitions, the failure checks, the feedforward angle and the
+    #: PI's error for this observation.
+    OBSERVE = "observe"
+    #: Read the PI's corrected angle (one update after OBSERVE, so the PI
+    #: has seen the new error) and size the next pulse.
+    AIM = "aim"
+    #: Turn the gripper to that angle, vibration off (the plate is stuck);
+    #: wait there while the plate pose is stale.
+    TURN = "turn"
+    #: Vibrate for the pulse's length (cut short when the pose goes stale).
+    PULSE = "pulse"
+    #: Vibration off; wait ``settle_time`` after the pads stop.
+    SETTLE = "settle"
+    #: The run has ended (stage DONE or FAILED): vibration off, the gripper
+    #: held, nothing more happens.
+    STOPPED = "stopped"
+
+    def __str__(self):
+        return self.value
+
+
 #: Names of the controller-side ports the planner adds (not station ports).
 STAGE = "stage"
 PI_ERROR = "pi_error"
@@ -58,21 +91,25 @@ PI_GAIN = "pi_gain"
 ANGLE_COMMAND = "angle_command"
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass
 class PlannerParams:
     """The planner's settings (SI: m, rad, s).
+
+    A plain mutable dataclass (a scenario's ``planner:`` section is one,
+    filled by ``yaml_load_typed``); :class:`StagePlanner` calls
+    :meth:`validate`, call it yourself after changing a value elsewhere.
 
     Attributes:
         model: the limit-surface model the planner believes in; its
             ``pressure_centre`` is the planner's estimate of C in E (the
-            paper: the pad's geometric centre, (0, 0)).
+            paper: the pad's geometric centre, [0, 0]).
         r_error: stages 1 and 2 end when the finger is this close to the
             centre of mass / goal point, m (paper: 5 mm).
         angle_tolerance: stage 3 ends when |phi_g - phi| is below this, rad.
         pulse_duration: one vibration pulse, s.
         settle_time: wait after a pulse before observing, s.
         angle_min, angle_max: the gripper's angle range, rad (paper:
-            [-1.2, 1.5]).
+            [-1.2, 1.5]); the PI clamps its output to the same range.
         angle_margin: the goal check wants the plan's angles this far
             inside the range, rad, leaving room for the closed loop.
         max_tilt: stage 3's largest tilt away from the hanging angle, rad.
@@ -90,7 +127,7 @@ class PlannerParams:
             by more than this, m.
         goal_lookahead: stage 2 aims this far ahead along the ray from the
             centre of mass to the goal, m (:func:`goal_target`).
-        update_period: the planner's update period, s.
+        update_period: the planner's update period, s (also the PI's).
         approach_tolerance: stage 2 ends this close to its aim point, m, or
             after one landing pulse (shortened to the remaining distance)
             started within ``r_error`` of it.
@@ -104,10 +141,40 @@ class PlannerParams:
         compensate_drift: stage 2 aims at the point from which the model's
             stage 3 ends at the goal point (:func:`stage2_target`).
         pass_margin: stage 2 also ends when the finger, having come within
-            2 r_error of its aim point, is this much farther from it than
-            at its closest (it has passed it), m.
+            ``pass_radius_factor * r_error`` of its aim point, is this much
+            farther from it than at its closest (it has passed it), m.
+        pass_radius_factor: see ``pass_margin``: the closest approach must
+            have been within this many ``r_error`` of the aim point.
+        reaim_angle: stage 2 recomputes its aim point (:func:`stage2_target`)
+            when the relative angle phi has changed by more than this since
+            the aim point was computed, rad.
+        min_tilt_room: stage 3 fails when the angle range leaves less than
+            this to tilt the gripper from the hanging angle towards phi_g,
+            rad.
+        tilt_range_margin: stage 3 tilts at most to this short of the angle
+            range's ends, rad (:func:`orientation_angle`).
+        min_gain_height: the stage 1-2 correction gain
+            (:func:`correction_gain`) is 0 while the centre of mass is less
+            than this above or below the finger, m (no lever to act on).
+        gain_height_floor: that gain's height h is counted as at least this,
+            m (bounds the gain 1 / h).
+        turn_probe_steps: the number of model steps of
+            :func:`predicted_turn`'s one-pulse rollout.
+        clamped_progress_fraction: when stage 1's angle lies beyond the
+            range, it goes on at the range's end only if the model's pulse
+            there brings the finger closer to the centre of mass by at least
+            this fraction of a nominal slide (``slide_speed_estimate *
+            pulse_duration``); else the run fails.
+        drift_angle_fraction: the model's stage 3 in :func:`stage2_target`
+            (:func:`predict_orientation_stage`) stops when |phi_g - phi| is
+            below this fraction of ``angle_tolerance``.
+        drift_max_pulses: ... or after this many pulses.
+        drift_iterations: fixed-point iterations of :func:`stage2_target`.
+        drift_max_compensation: the longest shift of stage 2's aim point
+            from the goal point that :func:`stage2_target` makes, m.
     """
-    model: LimitSurfaceParams = LimitSurfaceParams()
+    model: LimitSurfaceParams = dataclasses.field(
+        default_factory=LimitSurfaceParams)
     r_error: float = 0.005
     angle_tolerance: float = math.radians(2.0)
     pulse_duration: float = 0.1
@@ -134,8 +201,26 @@ class PlannerParams:
     max_touchups: int = 0
     compensate_drift: bool = False
     pass_margin: float = 0.0015
+    pass_radius_factor: float = 2.0
+    reaim_angle: float = math.radians(2.0)
+    min_tilt_room: float = math.radians(1.0)
+    tilt_range_margin: float = 0.01
+    min_gain_height: float = 0.005
+    gain_height_floor: float = 0.01
+    turn_probe_steps: int = 8
+    clamped_progress_fraction: float = 0.25
+    drift_angle_fraction: float = 0.25
+    drift_max_pulses: int = 30
+    drift_iterations: int = 3
+    drift_max_compensation: float = 0.015
 
-    def __post_init__(self):
+    def validate(self) -> "PlannerParams":
+        """Returns self; ValueError naming the first field out of its range
+        (the model's fields included)."""
+        if not isinstance(self.model, LimitSurfaceParams):
+            raise ValueError(f"model must be a LimitSurfaceParams, got "
+                             f"{self.model!r}")
+        self.model.validate()
         check_range("r_error", self.r_error, 1e-4, 0.05, "m")
         check_range("angle_tolerance", self.angle_tolerance, 1e-4, 0.5,
                     "rad")
@@ -147,10 +232,17 @@ class PlannerParams:
         check_range("angle_margin", self.angle_margin, 0.0,
                     0.25 * (self.angle_max - self.angle_min), "rad")
         check_range("turn_rate", self.turn_rate, 1e-3, 20.0, "rad/s")
+        check_range("turn_tolerance", self.turn_tolerance, 1e-6, 0.1, "rad")
+        check_range("turn_timeout", self.turn_timeout, 0.0, 100.0, "s")
         check_range("staleness_limit", self.staleness_limit, 1e-3, 10.0,
                     "s")
-        check_range("max_stage_pulses", self.max_stage_pulses, 1, 10000)
+        check_range("stale_timeout", self.stale_timeout, 0.0, 1e3, "s")
+        _check_int("max_stage_pulses", self.max_stage_pulses, 1, 10000)
         check_range("time_budget", self.time_budget, 0.1, 1e5, "s")
+        check_range("slide_speed_estimate", self.slide_speed_estimate, 1e-5,
+                    1.0, "m/s")
+        check_range("lost_margin", self.lost_margin, 0.0, 0.1, "m")
+        check_range("goal_lookahead", self.goal_lookahead, 0.0, 0.2, "m")
         check_range("update_period", self.update_period, 1e-4, 1.0, "s")
         check_range("approach_tolerance", self.approach_tolerance, 1e-4,
                     self.r_error, "m")
@@ -159,30 +251,36 @@ class PlannerParams:
         check_range("max_turn_pulse", self.max_turn_pulse, self.min_pulse,
                     5.0, "s")
         check_range("plan_step", self.plan_step, 1e-4, self.min_pulse, "s")
-        check_range("max_touchups", self.max_touchups, 0, 100)
+        _check_int("max_touchups", self.max_touchups, 0, 100)
+        check_range("pass_margin", self.pass_margin, 0.0, 0.05, "m")
+        check_range("pass_radius_factor", self.pass_radius_factor, 1.0, 10.0)
+        check_range("reaim_angle", self.reaim_angle, 0.0, 0.5, "rad")
+        check_range("min_tilt_room", self.min_tilt_room, 0.0, self.max_tilt,
+                    "rad")
+        check_range("tilt_range_margin", self.tilt_range_margin, 0.0,
+                    0.25 * (self.angle_max - self.angle_min), "rad")
+        check_range("min_gain_height", self.min_gain_height, 0.0, 0.05, "m")
+        check_range("gain_height_floor", self.gain_height_floor,
+                    max(self.min_gain_height, 1e-4), 0.1, "m")
+        _check_int("turn_probe_steps", self.turn_probe_steps, 1, 1000)
+        check_range("clamped_progress_fraction",
+                    self.clamped_progress_fraction, 0.0, 1.0)
+        check_range("drift_angle_fraction", self.drift_angle_fraction, 0.01,
+                    1.0)
+        _check_int("drift_max_pulses", self.drift_max_pulses, 1, 1000)
+        _check_int("drift_iterations", self.drift_iterations, 1, 50)
+        check_range("drift_max_compensation", self.drift_max_compensation,
+                    0.0, 0.1, "m")
+        return self
 
-    @classmethod
-    def from_scenario(cls, scenario) -> "PlannerParams":
-        """From a :class:`vib2move_drake.scenario.Scenario` (its
-        ``planner`` section holds this class's other fields)."""
-        config = dataclasses.asdict(scenario.planner)
-        centre = config.pop("pressure_centre_estimate")
-        return cls(model=scenario.model.params(centre),
-                   time_budget=scenario.time_budget,
-                   slide_speed_estimate=scenario.plate.slide_speed, **config)
 
-
-def wrap_angle(angle):
-    """The angle in (-pi, pi], rad."""
-    return (np.asarray(angle) + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def _in_gripper(q_r, point):
-    """A plate-frame point (x, y), m, expressed in the gripper frame E."""
-    x, y, phi = (float(v) for v in q_r)
-    dx, dy = point[0] - x, point[1] - y
-    c, s = math.cos(phi), math.sin(phi)
-    return c * dx + s * dy, -s * dx + c * dy
+def _check_int(name: str, value, low: int, high: int) -> int:
+    """check_range for a count: also refuses a non-integer value."""
+    check_range(name, value, low, high)
+    if isinstance(value, bool) or int(value) != value:
+        raise ValueError(f"{name} must be a whole number in [{low}, {high}], "
+                         f"got {value!r}")
+    return int(value)
 
 
 def aim_above(q_r, target, pressure_centre=(0.0, 0.0)) -> float:
@@ -191,7 +289,7 @@ def aim_above(q_r, target, pressure_centre=(0.0, 0.0)) -> float:
 
     Vibrating there moves the finger straight towards ``target``.
     """
-    px, py = _in_gripper(q_r, target)
+    px, py = point_in_frame(q_r, target)          # q_r = X_OE
     return float(wrap_angle(0.5 * math.pi - math.atan2(
         py - pressure_centre[1], px - pressure_centre[0])))
 
@@ -199,7 +297,7 @@ def aim_above(q_r, target, pressure_centre=(0.0, 0.0)) -> float:
 def hang_angle(q_r, pressure_centre=(0.0, 0.0)) -> float:
     """The gripper angle, rad, at which the plate hangs still: its centre of
     mass straight below the pressure centre C (m, in E)."""
-    px, py = _in_gripper(q_r, (0.0, 0.0))
+    px, py = point_in_frame(q_r, (0.0, 0.0))
     return float(wrap_angle(-0.5 * math.pi - math.atan2(
         py - pressure_centre[1], px - pressure_centre[0])))
 
@@ -223,14 +321,6 @@ def stage_reached(stage: Stage, q_r, goal, params: PlannerParams) -> bool:
     tolerance = (params.angle_tolerance if stage == Stage.ORIENTATION
                  else params.r_error)
     return stage_error(stage, q_r, goal) < tolerance
-
-
-def advance_stage(stage: Stage, q_r, goal, params: PlannerParams) -> Stage:
-    """The stage to work on at ``q_r``: ``stage``, or the first later one
-    whose end condition does not hold yet (DONE when all hold)."""
-    while stage < Stage.DONE and stage_reached(stage, q_r, goal, params):
-        stage = Stage(stage + 1)
-    return stage
 
 
 def correction_error(stage: Stage, q_before, q_after, q_e, goal,
@@ -265,37 +355,41 @@ def correction_error(stage: Stage, q_before, q_after, q_e, goal,
     return params.model.torsion_radius ** 2 * dphi / slide
 
 
-def correction_gain(stage: Stage, q_r, q_e) -> float:
+def correction_gain(stage: Stage, q_r, q_e, params: PlannerParams
+                    ) -> float:
     """The PI's gain from its error to a gripper tilt: 1 for ORIENTATION;
     for CENTRE / GOAL 1 / h rad per m, h the centre of mass's height above
     the finger in P (turning the gripper by b / h moves the centre of mass
-    sideways by b), 0 while |h| < 5 mm, h counted as at least 10 mm."""
+    sideways by b), 0 while |h| < ``min_gain_height``, h counted as at least
+    ``gain_height_floor`` (``params``)."""
     if stage == Stage.ORIENTATION:
         return 1.0
     if stage not in (Stage.CENTRE, Stage.GOAL):
         return 0.0
     q_o = limit_surface.object_pose(q_e, q_r)
     height = float(q_o[1] - q_e[1])
-    if abs(height) < 0.005:
+    if abs(height) < params.min_gain_height:
         return 0.0
-    return 1.0 / math.copysign(max(abs(height), 0.01), height)
+    return 1.0 / math.copysign(max(abs(height), params.gain_height_floor),
+                               height)
 
 
-def predicted_turn(q_r, theta_e, params: PlannerParams, steps: int = 8
-                   ) -> float:
+def predicted_turn(q_r, theta_e, params: PlannerParams) -> float:
     """The relative-angle change, rad, that the planner's model predicts for
     one pulse (a slide of ``slide_speed_estimate * pulse_duration`` m in
-    ``steps`` steps) at gripper angle ``theta_e``."""
+    ``turn_probe_steps`` steps) at gripper angle ``theta_e``."""
+    steps = params.turn_probe_steps
     slide = params.slide_speed_estimate * params.pulse_duration
-    path = limit_surface.predict_path(np.asarray(q_r, dtype=float), theta_e,
-                                      params.model, slide / steps, steps)
-    return float(wrap_angle(path[-1, 2] - q_r[2]))
+    end = limit_surface.predict_path_floats(q_r, theta_e, params.model,
+                                            slide / steps, steps)[-1]
+    return float(wrap_angle(end[2] - float(q_r[2])))
 
 
 def _tilt_room(hang: float, sign: float, params: PlannerParams) -> float:
     """How far, rad, the gripper can tilt from the hanging angle ``hang``
-    towards ``sign`` inside the angle range (may be negative)."""
-    margin = 0.01
+    towards ``sign`` inside the angle range, ``tilt_range_margin`` short of
+    its ends (may be negative)."""
+    margin = params.tilt_range_margin
     if sign > 0:
         return params.angle_max - margin - hang
     return hang - (params.angle_min + margin)
@@ -322,17 +416,22 @@ def orientation_angle(q_r, goal_phi: float, params: PlannerParams) -> float:
     return hang + sign * tilt
 
 
-def rollout(q_r, theta_e: float, params: PlannerParams, duration: float):
+def _rollout_floats(q_r, theta_e: float, params: PlannerParams,
+                    duration: float):
+    """:func:`rollout` as a list of (x, y, phi) float tuples."""
+    return limit_surface.predict_path_floats(
+        q_r, theta_e, params.model,
+        params.slide_speed_estimate * params.plan_step,
+        max(int(round(duration / params.plan_step)), 0))
+
+
+def rollout(q_r, theta_e: float, params: PlannerParams, duration: float
+            ) -> np.ndarray:
     """The planner's model of one pulse of ``duration`` s at gripper angle
-    ``theta_e``: the list of q_r after each ``plan_step`` (scalar steps of
-    ``slide_speed_estimate * plan_step`` m; the first entry is q_r)."""
-    delta = params.slide_speed_estimate * params.plan_step
-    q = np.asarray(q_r, dtype=float)
-    out = [q]
-    for _ in range(max(int(round(duration / params.plan_step)), 0)):
-        q = limit_surface.step(q, theta_e, params.model, delta)
-        out.append(q)
-    return out
+    ``theta_e``: q_r after each ``plan_step`` (steps of
+    ``slide_speed_estimate * plan_step`` m), shape (k + 1, 3), row 0 the
+    start q_r."""
+    return np.array(_rollout_floats(q_r, theta_e, params, duration))
 
 
 def orientation_pulse(q_r, theta_e: float, goal_phi: float,
@@ -340,10 +439,11 @@ def orientation_pulse(q_r, theta_e: float, goal_phi: float,
     """Stage 3's pulse length, s: the time in which the model turns the
     plate by phi_g - phi at gripper angle ``theta_e``, in [min_pulse,
     max_turn_pulse] (min_pulse if the model turns it the wrong way)."""
-    error = float(wrap_angle(goal_phi - q_r[2]))
-    path = rollout(q_r, theta_e, params, params.max_turn_pulse)
-    turned = [float(wrap_angle(q[2] - q_r[2])) * math.copysign(1.0, error)
-              for q in path]
+    phi = float(q_r[2])
+    error = wrap_angle(goal_phi - phi)
+    sign = math.copysign(1.0, error)
+    turned = [wrap_angle(q[2] - phi) * sign for q in _rollout_floats(
+        q_r, theta_e, params, params.max_turn_pulse)]
     need = abs(error)
     for k in range(1, len(turned)):
         if turned[k] >= need:
@@ -357,25 +457,24 @@ def orientation_pulse(q_r, theta_e: float, goal_phi: float,
     return params.max_turn_pulse
 
 
-def predict_orientation_stage(q_r, goal_phi: float, params: PlannerParams,
-                              max_pulses: int = 30):
+def predict_orientation_stage(q_r, goal_phi: float, params: PlannerParams):
     """The model's stage 3 from q_r: pulses of :func:`orientation_angle` and
-    :func:`orientation_pulse` until |phi_g - phi| is below a quarter of the
-    angle tolerance.  Returns the final q_r (m, m, rad)."""
-    q = np.asarray(q_r, dtype=float)
-    for _ in range(max_pulses):
-        if abs(float(wrap_angle(goal_phi - q[2]))) < 0.25 * \
+    :func:`orientation_pulse` until |phi_g - phi| is below
+    ``drift_angle_fraction`` of the angle tolerance, at most
+    ``drift_max_pulses``.  Returns the final q_r (m, m, rad), shape (3,)."""
+    q = tuple(float(v) for v in q_r)
+    for _ in range(params.drift_max_pulses):
+        if abs(wrap_angle(goal_phi - q[2])) < params.drift_angle_fraction * \
                 params.angle_tolerance:
             break
         theta = orientation_angle(q, goal_phi, params)
-        q = rollout(q, theta, params,
-                    orientation_pulse(q, theta, goal_phi, params))[-1]
-    return q
+        q = _rollout_floats(q, theta, params,
+                            orientation_pulse(q, theta, goal_phi, params))[-1]
+    return np.array(q)
 
 
 def stage2_target(phi: float, goal, plate: PlateSpec | None,
-                  params: PlannerParams, iterations: int = 3,
-                  max_compensation: float = 0.015):
+                  params: PlannerParams):
     """Stage 2's aim point (x, y), m, in the plate: the point from which the
     model's stage 3 (:func:`predict_orientation_stage`), starting at the
     relative angle ``phi``, ends at the goal point.
@@ -383,7 +482,8 @@ def stage2_target(phi: float, goal, plate: PlateSpec | None,
     Stage 3 turns the plate about a point near the pad, so the finger
     drifts by about (r c)^2 / d per radian; aiming stage 2 short of the goal
     by that drift lets stage 3 carry the finger onto it.  A fixed-point
-    iteration; the aim stays with the pad on ``plate`` (the correction is
+    iteration (``drift_iterations``); the aim stays with the pad on
+    ``plate`` (the correction, at most ``drift_max_compensation``, is
     shortened when it would not).  The goal point itself when
     ``compensate_drift`` is off or no turn is needed.
     """
@@ -392,14 +492,14 @@ def stage2_target(phi: float, goal, plate: PlateSpec | None,
             params.angle_tolerance:
         return gx, gy
     tx, ty = gx, gy
-    for _ in range(iterations):
+    for _ in range(params.drift_iterations):
         end = predict_orientation_stage((tx, ty, phi), gphi, params)
         tx, ty = tx + gx - float(end[0]), ty + gy - float(end[1])
     # Keep the aim where stage 3 can turn the plate (a lever arm, so the
     # hanging angle is well defined) and the pad on the plate; shorten the
-    # correction (at most ``max_compensation``) when it would not.
+    # correction (at most ``drift_max_compensation``) when it would not.
     lever = min_lever_arm(params)
-    scale = min(1.0, max_compensation / max(math.hypot(tx - gx, ty - gy),
+    scale = min(1.0, params.drift_max_compensation / max(math.hypot(tx - gx, ty - gy),
                                             1e-12))
     while scale > 0.0:
         px, py = gx + scale * (tx - gx), gy + scale * (ty - gy)
@@ -452,17 +552,36 @@ def goal_target(q_r, goal, params: PlannerParams):
 
 # --- Goal checks -------------------------------------------------------------
 
-@functools.lru_cache(maxsize=64)
 def min_lever_arm(params: PlannerParams) -> float:
     """The smallest distance, m, of the finger from the centre of mass at
     which a ``max_tilt`` tilt pivots the plate under the pad (its
-    instantaneous centre of rotation within the pad radius of C)."""
+    instantaneous centre of rotation within the pad radius of C).
+
+    Cached on the values it depends on (the model's and ``max_tilt``), so a
+    changed ``params`` gets its own answer.
+    """
+    m = params.model
+    cx, cy = m.pressure_centre
+    return _min_lever_arm((float(m.pad_radius), float(m.c), float(m.a1),
+                           float(m.a2), float(cx), float(cy),
+                           bool(m.modified), float(m.norm_length),
+                           float(params.max_tilt)))
+
+
+@functools.lru_cache(maxsize=64)
+def _min_lever_arm(key: tuple) -> float:
+    """min_lever_arm for ``key`` = (pad_radius, c, a1, a2, pressure centre
+    x, y, modified, norm_length, max_tilt)."""
+    pad_radius, c, a1, a2, cx, cy, modified, norm_length, max_tilt = key
+    model = LimitSurfaceParams(pad_radius=pad_radius, c=c, a1=a1, a2=a2,
+                               pressure_centre=[cx, cy], modified=modified,
+                               norm_length=norm_length)
     lo, hi = 1e-4, 0.5
     for _ in range(50):                  # bisection on is_near_rotation
         mid = 0.5 * (lo + hi)
         q = np.array([0.0, mid, 0.0])
-        theta = hang_angle(q, params.model.pressure_centre) + params.max_tilt
-        if limit_surface.is_near_rotation(q, theta, params.model):
+        theta = hang_angle(q, model.pressure_centre) + max_tilt
+        if limit_surface.is_near_rotation(q, theta, model):
             hi = mid
         else:
             lo = mid
@@ -538,11 +657,10 @@ def check_goal(plate: PlateSpec, start, goal, params: PlannerParams):
 class PlannerMemory:
     """The planner's abstract state (immutable; each update makes a new one).
 
-    ``phase`` is one of 'observe' (wait for a fresh plate pose), 'aim' (read
-    the PI's angle), 'turn', 'pulse', 'settle'.  Times in s, angles in rad.
+    ``phase`` is a :class:`Phase`.  Times in s, angles in rad.
     """
     stage: int = int(Stage.CENTRE)
-    phase: str = "observe"
+    phase: Phase = Phase.OBSERVE
     phase_start: float = 0.0
     hold_xy: tuple = ()
     target_angle: float = math.nan
@@ -580,7 +698,7 @@ def start_memory(memory: PlannerMemory, t: float, q_e) -> PlannerMemory:
 
 def _fail(memory: PlannerMemory, t: float, reason: str) -> PlannerMemory:
     return dataclasses.replace(
-        memory, stage=int(Stage.FAILED), phase="stopped", reason=reason,
+        memory, stage=int(Stage.FAILED), phase=Phase.STOPPED, reason=reason,
         history=memory.history + ((int(Stage.FAILED), t, memory.pulses),))
 
 
@@ -617,23 +735,24 @@ def planner_step(memory: PlannerMemory, t: float, q_e, q_o, age: float,
         memory = dataclasses.replace(memory, stale_since=math.nan)
 
     phase = memory.phase
-    if phase == "observe":
+    if phase == Phase.OBSERVE:
         # Wait for an image taken after the plate settled.
         if not fresh or t - age < memory.phase_start - 1e-9:
             return memory
         return _observe(memory, t, q_e, q_o, plate, goal, params)
-    if phase == "aim":
+    if phase == Phase.AIM:
         angle = min(max(angle_command, params.angle_min), params.angle_max)
         return dataclasses.replace(
-            memory, phase="turn", phase_start=t, target_angle=angle,
+            memory, phase=Phase.TURN, phase_start=t, target_angle=angle,
             turn_from=float(q_e[2]),
             pulse_length=_pulse_length(memory, angle, goal, params))
-    if phase == "turn":
+    if phase == Phase.TURN:
         error = abs(float(q_e[2]) - memory.target_angle)
         if error <= params.turn_tolerance:
             if not fresh:
                 return memory             # hold still: never vibrate blind
-            return dataclasses.replace(memory, phase="pulse", phase_start=t)
+            return dataclasses.replace(memory, phase=Phase.PULSE,
+                                       phase_start=t)
         allowed = (abs(memory.target_angle - memory.turn_from)
                    / params.turn_rate + params.turn_timeout)
         if t - memory.phase_start > allowed:
@@ -642,20 +761,20 @@ def planner_step(memory: PlannerMemory, t: float, q_e, q_o, age: float,
                 f" deg within {allowed:.1f} s (at "
                 f"{math.degrees(float(q_e[2])):.1f} deg)"))
         return memory
-    if phase == "pulse":
+    if phase == Phase.PULSE:
         length = (memory.pulse_length if memory.pulse_length ==
                   memory.pulse_length else params.pulse_duration)
         if t - memory.phase_start >= length - 1e-9 or not fresh:
             return dataclasses.replace(
-                memory, phase="settle", phase_start=t,
+                memory, phase=Phase.SETTLE, phase_start=t,
                 pulses=memory.pulses + 1,
                 stage_pulses=memory.stage_pulses + 1)
         return memory
-    if phase == "settle":
+    if phase == Phase.SETTLE:
         if vibrating:
             return dataclasses.replace(memory, phase_start=t)
         if t - memory.phase_start >= params.settle_time - 1e-9:
-            return dataclasses.replace(memory, phase="observe",
+            return dataclasses.replace(memory, phase=Phase.OBSERVE,
                                        phase_start=t)
         return memory
     raise RuntimeError(f"unknown planner phase {phase!r}")
@@ -692,9 +811,10 @@ def _enter(memory, stage, t, **changes):
 def _next_stage(memory, t, q_r, plate, goal, params):
     """The memory after the stage machine's transitions at the measured
     ``q_r``: stage 1 ends within ``r_error`` of the centre of mass; stage 2
-    within ``approach_tolerance`` of its aim point (:func:`stage2_target`),
-    after its landing pulse (started within ``r_error``) within
-    ``r_error``, or once past its closest approach (``pass_margin``);
+    within ``approach_tolerance`` of its aim point (:func:`stage2_target`,
+    recomputed when phi moved by ``reaim_angle``), after its landing pulse
+    (started within ``r_error``) within ``r_error``, or once past its
+    closest approach (``pass_margin``, ``pass_radius_factor``);
     stage 3 within the angle tolerance, then DONE (if the finger is more
     than ``r_error`` from the goal point, stages 2-3 run again at most
     ``max_touchups`` times first; DONE's reason then gives the distance).
@@ -707,8 +827,8 @@ def _next_stage(memory, t, q_r, plate, goal, params):
             memory = _enter(memory, Stage.GOAL, t, target=(), landing=False,
                             closest=math.inf)
         elif stage == Stage.GOAL:
-            if not memory.target or abs(float(wrap_angle(
-                    q_r[2] - memory.target_phi))) > math.radians(2.0):
+            if not memory.target or abs(wrap_angle(
+                    q_r[2] - memory.target_phi)) > params.reaim_angle:
                 memory = dataclasses.replace(
                     memory, target=stage2_target(q_r[2], goal, plate, params),
                     target_phi=float(q_r[2]))
@@ -718,7 +838,7 @@ def _next_stage(memory, t, q_r, plate, goal, params):
             memory = dataclasses.replace(memory, closest=closest)
             # Past its closest approach (the plate turned the finger's path
             # away): going on would slide it off; stage 3 turns it here.
-            passed = (closest < 2.0 * params.r_error
+            passed = (closest < params.pass_radius_factor * params.r_error
                       and distance > closest + params.pass_margin)
             if distance >= params.approach_tolerance and not passed and not (
                     memory.landing and distance < params.r_error):
@@ -732,11 +852,11 @@ def _next_stage(memory, t, q_r, plate, goal, params):
             if not stage_reached(Stage.ORIENTATION, q_r, goal, params):
                 return memory
             if stage_reached(Stage.GOAL, q_r, goal, params):
-                return _enter(memory, Stage.DONE, t, phase="stopped",
+                return _enter(memory, Stage.DONE, t, phase=Phase.STOPPED,
                               last_q_r=tuple(float(v) for v in q_r))
             if memory.touchups >= params.max_touchups:
                 # Algorithm 1 ends with stage 3; say how far off it is.
-                return _enter(memory, Stage.DONE, t, phase="stopped",
+                return _enter(memory, Stage.DONE, t, phase=Phase.STOPPED,
                               last_q_r=tuple(float(v) for v in q_r),
                               reason=(
                     f"goal angle reached; the finger is "
@@ -779,9 +899,11 @@ def _observe(memory, t, q_e, q_o, plate, goal, params):
     if new_stage == Stage.CENTRE and clamped != feedforward:
         # Beyond the range the plate is turned as far as it goes; go on if
         # the model says a pulse there still brings the finger closer.
-        after = rollout(q_r, clamped, params, params.pulse_duration)[-1]
+        after = _rollout_floats(q_r, clamped, params,
+                                params.pulse_duration)[-1]
         gain = math.hypot(q_r[0], q_r[1]) - math.hypot(after[0], after[1])
-        if gain < 0.25 * params.slide_speed_estimate * params.pulse_duration:
+        if gain < (params.clamped_progress_fraction
+                   * params.slide_speed_estimate * params.pulse_duration):
             return _fail(memory, t, (
                 f"stage centre now needs gripper angle "
                 f"{math.degrees(feedforward):.1f} deg, outside the angle "
@@ -793,7 +915,7 @@ def _observe(memory, t, q_e, q_o, plate, goal, params):
         hang = theta + float(wrap_angle(
             hang_angle(q_r, params.model.pressure_centre) - theta))
         sign = 1.0 if wrap_angle(goal[2] - q_r[2]) > 0 else -1.0
-        if _tilt_room(hang, sign, params) < math.radians(1.0):
+        if _tilt_room(hang, sign, params) < params.min_tilt_room:
             return _fail(memory, t, (
                 f"stage orientation now needs to tilt the gripper "
                 f"{'up' if sign > 0 else 'down'} from the hanging angle "
@@ -807,14 +929,25 @@ def _observe(memory, t, q_e, q_o, plate, goal, params):
     predicted = ()
     if new_stage in (Stage.CENTRE, Stage.GOAL):
         probe = dataclasses.replace(memory, last_q_r=tuple(q_r))
-        predicted = tuple(float(v) for v in rollout(
-            q_r, clamped, params, _pulse_length(probe, clamped, goal,
-                                                params))[-1])
+        predicted = _rollout_floats(q_r, clamped, params, _pulse_length(
+            probe, clamped, goal, params))[-1]
     return dataclasses.replace(
-        memory, phase="aim", phase_start=t, sample=memory.sample + 1,
+        memory, phase=Phase.AIM, phase_start=t, sample=memory.sample + 1,
         error=error, feedforward=feedforward,
-        gain=correction_gain(new_stage, q_r, q_e), predicted=predicted,
+        gain=correction_gain(new_stage, q_r, q_e, params),
+        predicted=predicted,
         last_q_r=tuple(float(v) for v in q_r))
+
+
+def outcome_message(memory: PlannerMemory) -> str:
+    """How the run ended, for the Simulator's termination status: "planner
+    done: goal reached" (or "planner done: <reason>" when DONE came with a
+    reason), "planner failed: <reason>"; "" while the run goes on."""
+    if memory.stage == Stage.DONE:
+        return f"planner done: {memory.reason or 'goal reached'}"
+    if memory.stage == Stage.FAILED:
+        return f"planner failed: {memory.reason}"
+    return ""
 
 
 def _describe_error(stage, q_r, goal):
@@ -846,7 +979,12 @@ class StagePlanner(LeafSystem):
             observation) and the gain from error to tilt
             (:func:`correction_gain`, 1 or rad/m).
     State: one abstract value, a :class:`PlannerMemory`, updated by a
-    periodic unrestricted update every ``params.update_period`` s.
+    periodic unrestricted update every ``params.update_period`` s.  Once
+    the memory is DONE or FAILED that update returns
+    ``EventStatus.ReachedTermination`` with :func:`outcome_message`, so
+    ``Simulator.AdvanceTo`` returns there (``status.reason()`` is
+    ``kReachedTerminationCondition``, ``status.FormatMessage()`` holds the
+    message); advancing again returns at the next update.
     """
 
     def __init__(self, plate: PlateSpec, goal, params: PlannerParams
@@ -854,7 +992,8 @@ class StagePlanner(LeafSystem):
         super().__init__()
         self._plate = plate
         self._goal = tuple(float(v) for v in goal)
-        self._params = params or PlannerParams()
+        self._params = (PlannerParams() if params is None
+                        else params).validate()
         self._q_e = self.DeclareVectorInputPort(ports.GRIPPER_POSE_MEASURED, 3)
         self._q_o = self.DeclareVectorInputPort(ports.OBJECT_POSE_MEASURED, 3)
         self._age = self.DeclareVectorInputPort(ports.OBJECT_POSE_AGE, 1)
@@ -912,6 +1051,8 @@ class StagePlanner(LeafSystem):
             self._params, self._vibrating.Eval(context)[0] > 0.5)
         if new is not memory:
             state.get_mutable_abstract_state(self._memory).set_value(new)
+        if new.stage >= Stage.DONE:
+            return EventStatus.ReachedTermination(self, outcome_message(new))
         return EventStatus.Succeeded()
 
     def _calc_pose(self, context, output: BasicVector):
@@ -924,8 +1065,8 @@ class StagePlanner(LeafSystem):
 
     def _calc_vibration(self, context, output: BasicVector):
         memory = self.memory(context)
-        output.SetAtIndex(0, 1.0 if memory.phase == "pulse" and memory.stage
-                          < Stage.DONE else 0.0)
+        output.SetAtIndex(0, 1.0 if memory.phase == Phase.PULSE
+                          and memory.stage < Stage.DONE else 0.0)
 
     def _calc_stage(self, context, output: BasicVector):
         output.SetAtIndex(0, float(self.memory(context).stage))

@@ -16,6 +16,20 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
+
+from vib2move_drake.robot.kinematics import ArmKinematics
+from vib2move_drake.robot.scene import add_robot_scene
+from vib2move_drake.robot.systems import (IIWA_POSITION_COMMAND,
+                                          PlanarPoseToJoints)
+from vib2move_drake.robot.visualizer import (add_meshcat_view, export_html,
+                                             start_recording)
+from vib2move_drake.scenario import Scenario, load_scenario
 
 #: Version of the .npz layout written by Recording.save.
 FORMAT_VERSION = 1
@@ -215,11 +229,6 @@ def add_view(builder, meshcat, robot_config, plate, *, gripper_pose,
     ``pressure_centre`` (m, in E) as the red pin.  Returns (scene, overlay;
     overlay None without meshcat).
     """
-    from vib2move_drake.robot.scene import add_robot_scene
-    from vib2move_drake.robot.systems import (IIWA_POSITION_COMMAND,
-                                              PlanarPoseToJoints)
-    from vib2move_drake.robot.visualizer import add_meshcat_view
-
     if iiwa_position is None:
         ik = builder.AddNamedSystem("view_ik", PlanarPoseToJoints(
             robot_config, initial_pose=initial_pose))
@@ -243,8 +252,6 @@ def add_view(builder, meshcat, robot_config, plate, *, gripper_pose,
 def plate_pose_in_scene(scene, context):
     """X_WO of the plate body in the scene's SceneGraph (the pose it draws)
     for the root ``context`` of the diagram holding ``scene``."""
-    from pydrake.math import RigidTransform
-
     scene_graph, plant = scene.scene_graph, scene.plant
     query = scene_graph.get_query_output_port().Eval(
         scene_graph.GetMyContextFromRoot(context))
@@ -280,7 +287,6 @@ def joints_for(recording, robot_config):
     IK of its gripper poses (each seeded from the last, from home)."""
     if recording.iiwa_position is not None:
         return recording.iiwa_position
-    from vib2move_drake.robot.kinematics import ArmKinematics
     kinematics = ArmKinematics(robot_config)
     joints, q = np.empty((len(recording), 7)), None
     for i, q_e in enumerate(recording.gripper_pose):
@@ -293,7 +299,6 @@ def joints_for(recording, robot_config):
 
 def scenario_of(recording):
     """The Scenario in ``recording.scenario_yaml`` (defaults when empty)."""
-    from vib2move_drake.scenario import Scenario, load_scenario
     if not recording.scenario_yaml.strip():
         return Scenario()
     return load_scenario(data=recording.scenario_yaml)
@@ -308,10 +313,6 @@ def build_replay_diagram(recording: Recording, meshcat=None
     plate model, planner or IK runs (IK only for a recording without
     joints).  ValueError for a recording with fewer than 2 samples.
     """
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import TrajectorySource
-    from pydrake.trajectories import PiecewisePolynomial
-
     index = _distinct_times(recording)
     if len(index) < 2:
         raise ValueError(
@@ -356,15 +357,11 @@ def replay(recording: Recording, meshcat=None, html=None,
     written there as a standalone HTML file (a Meshcat is made when none is
     given).  Returns the HTML file's size, bytes, or None.
     """
-    from pydrake.systems.analysis import Simulator
-    from vib2move_drake.robot.visualizer import export_html, start_recording
-
     live = meshcat is not None
     if meshcat is None:
         if html is None:
             raise ValueError("replay needs a meshcat to draw in or an html "
                              "path to write")
-        from pydrake.geometry import Meshcat
         meshcat = Meshcat()
     built = build_replay_diagram(recording, meshcat)
     simulator = Simulator(built.diagram)

@@ -1,36 +1,47 @@
-"""Scenario: which systems make a diagram and their settings, from YAML.
+"""Scenario: every setting of a run, from YAML, in one schema.
 
-Loaded with ``pydrake.common.yaml.yaml_load_typed`` from ``systems/sim.yaml``
-(the pattern of Drake's ``examples/hardware_sim``).  All values are SI
-(m, rad, s) except where a field name says otherwise.  To extend the scenario
-(robot, hardware, ...), add a dataclass field with a ``default_factory`` to
-:class:`Scenario`; YAML files that do not mention it keep working.
+The pattern of Drake's ``examples/hardware_sim``: one dataclass tree loaded
+with ``pydrake.common.yaml.yaml_load_typed`` from a file (or a bundled
+scenario's name), with an optional YAML overlay on top.  Each section is the
+configuration dataclass of the system it is handed to (one home for each
+default); choices of a kind of thing are tagged unions (``!Tag``):
+
+    station: !SimStation        # or !LoopbackStation, !HardwareStation
+      plate: !LimitSurfacePlate  # or !PhysicsPlantParams
+        variation: {enabled: false}
+
+All values are SI (m, rad, s) except where a field name says otherwise.
+``vib2move run --scenario NAME --dump-scenario`` prints every field.
 """
 
 # No `from __future__ import annotations`: yaml_load_typed reads these
 # dataclasses' field types at run time.
 
 import dataclasses
-import math
+import typing
 from pathlib import Path
 
-import numpy as np
-from pydrake.common.yaml import yaml_load_typed
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.systems.analysis import SimulatorConfig
 
-from vib2move_drake.limit_surface import LimitSurfaceParams
-from vib2move_drake.physics_plant import PhysicsPlantParams
+from vib2move_drake.controller import PIParams
+from vib2move_drake.hardware.config import HardwareConfig
+from vib2move_drake.physics import PhysicsPlantParams
 from vib2move_drake.planner import PlannerParams
 from vib2move_drake.resources import systems_dir
-from vib2move_drake.hardware.config import HardwareConfig
 from vib2move_drake.robot.config import RobotConfig
-from vib2move_drake.slider import PlateVariation
-from vib2move_drake.validation import check_range
+from vib2move_drake.sim_station import (ActuatorConfig, LimitSurfacePlate,
+                                        PoseSensorConfig)
+
+#: The scenarios shipped in systems/, by name (``--scenario NAME``).
+BUNDLED = ("sim", "sim_physics", "loopback", "hardware")
 
 
 @dataclasses.dataclass
 class TaskConfig:
-    """What to do: plate id, start and goal relative poses q_r (m, m, rad),
-    and the gripper's start pose q_e in P (m, m, rad)."""
+    """What to do: plate id (models/plates.yaml), start and goal relative
+    poses q_r (m, m, rad), and the gripper's start pose q_e in P (m, m,
+    rad; simulated stations only -- a real arm starts where it is)."""
     object_id: int = 1
     start: list[float] = dataclasses.field(
         default_factory=lambda: [0.0, -0.04, 0.0])
@@ -41,210 +52,165 @@ class TaskConfig:
 
 
 @dataclasses.dataclass
-class ModelConfig:
-    """The limit-surface model the planner uses (LimitSurfaceParams), SI."""
-    pad_radius: float = 0.015
-    c: float = 0.6
-    modified: bool = True
-    norm_length: float = 1e-3
-
-    def params(self, pressure_centre=(0.0, 0.0)) -> LimitSurfaceParams:
-        """As LimitSurfaceParams, with the given pressure centre (m, in E)."""
-        return LimitSurfaceParams(
-            pad_radius=self.pad_radius, c=self.c, modified=self.modified,
-            norm_length=self.norm_length,
-            pressure_centre=tuple(pressure_centre))
-
-
-#: The stations ``Scenario.station`` may pick.
-STATIONS = ("sim", "hardware", "loopback")
-
-#: The simulated plates ``plate.model`` may pick.
-PLATE_MODELS = ("limit_surface", "physics")
-
-
-def _config_fields(params_class, exclude=()):
-    """``params_class``'s fields with their defaults, as the fields of a
-    mutable config dataclass that yaml_load_typed can fill (one source of
-    truth for the defaults)."""
-    types = {"float": float, "int": int, "str": str, "bool": bool}
-    return [(f.name, types[f.type], dataclasses.field(default=f.default))
-            for f in dataclasses.fields(params_class)
-            if f.name not in exclude]
-
-
-#: The physics plant's settings in a scenario (``plate.physics``): the
-#: fields of vib2move_drake.physics_plant.PhysicsPlantParams (SI; see its
-#: docstring), mutable for yaml_load_typed; ``.params()`` checks them.
-PhysicsConfig = dataclasses.make_dataclass(
-    "PhysicsConfig", _config_fields(PhysicsPlantParams), namespace={
-        "__module__": __name__,
-        "__doc__": "PhysicsPlantParams' fields (SI) for a scenario file.",
-        "params": lambda self: PhysicsPlantParams(
-            **dataclasses.asdict(self))})
+class SimStation:
+    """The simulated station (vib2move_drake.sim_station): the gripper
+    actuator, the arm when ``robot.enabled``, the plate and the camera."""
+    plate: typing.Union[LimitSurfacePlate, PhysicsPlantParams] = \
+        dataclasses.field(default_factory=LimitSurfacePlate)
+    camera: PoseSensorConfig = dataclasses.field(
+        default_factory=PoseSensorConfig)
 
 
 @dataclasses.dataclass
-class PlateConfig:
-    """The simulated plate.
-
-    ``model`` picks it (PLATE_MODELS): "limit_surface" (LimitSurfaceSlider,
-    perturbed by ``variation``) or "physics" (PhysicsPlate, contact
-    mechanics with the settings ``physics``; ``variation`` does not apply).
-    ``slide_speed`` is the limit-surface plate's sliding speed while
-    vibrating, m/s, and always the planner's estimate of it (with
-    "physics", set it to the speed fitted by ``vib2move bench --model
-    --plant physics``); ``update_period`` the slider's step, s.
-    """
-    slide_speed: float = 0.02
-    update_period: float = 0.002
-    model: str = "limit_surface"
-    physics: PhysicsConfig = dataclasses.field(default_factory=PhysicsConfig)
-
-
-@dataclasses.dataclass
-class VariationConfig:
-    """How the simulated plate differs from the planner's model.
-
-    Sampled per trial from the seed (:func:`sample_variation`).  ``enabled``
-    false (``--ideal``) makes the plate the planner's model.
-
-    Attributes:
-        pressure_centre_max_offset: the true pressure centre's offset from the
-            pad centre, uniform in [-max, max] on each axis of E, m.
-        rc_scale_range: r c is scaled by a factor uniform in this range.
-        step_noise: relative half-width of the uniform noise on each step.
-        use_plate_anisotropy: use the plate's ``anisotropy`` from plates.yaml.
-    """
-    enabled: bool = True
-    pressure_centre_max_offset: float = 0.002
-    rc_scale_range: list[float] = dataclasses.field(
-        default_factory=lambda: [0.8, 1.2])
-    step_noise: float = 0.3
-    use_plate_anisotropy: bool = True
+class LoopbackStation:
+    """The hardware station against simulated drivers on one in-process
+    memq:// bus (vib2move_drake.hardware.loopback): ``interface`` is the
+    hardware station's side, ``plate`` and ``camera`` what the simulated
+    drivers simulate (as in SimStation); ``devices`` which simulated
+    drivers run (of "iiwa", "wsg", "relay", "tracker"; a missing one stays
+    silent, to rehearse a dead device)."""
+    interface: HardwareConfig = dataclasses.field(
+        default_factory=HardwareConfig)
+    devices: list[str] = dataclasses.field(
+        default_factory=lambda: ["iiwa", "wsg", "relay", "tracker"])
+    plate: typing.Union[LimitSurfacePlate, PhysicsPlantParams] = \
+        dataclasses.field(default_factory=LimitSurfacePlate)
+    camera: PoseSensorConfig = dataclasses.field(
+        default_factory=PoseSensorConfig)
 
 
 @dataclasses.dataclass
-class ActuatorConfig:
-    """The gripper-angle actuator: turning-rate limit, rad/s; translation
-    speed limit, m/s; update period, s."""
-    max_turn_rate: float = 1.0
-    max_speed: float = 0.05
-    update_period: float = 0.01
+class HardwareStation:
+    """The real iiwa, WSG-50, vibration relay and tracker over LCM
+    (vib2move_drake.hardware.station)."""
+    interface: HardwareConfig = dataclasses.field(
+        default_factory=HardwareConfig)
 
 
-@dataclasses.dataclass
-class SensorConfig:
-    """The plate-pose camera: Gaussian noise (std) on position, m, and angle,
-    rad; frame rate, Hz; latency from capture to output, s."""
-    position_noise: float = 0.001
-    angle_noise: float = math.radians(0.5)
-    rate: float = 30.0
-    latency: float = 0.05
-
-
-#: The stage planner's settings in a scenario (``planner``): the fields of
-#: vib2move_drake.planner.PlannerParams (SI; see its docstring) but those
-#: the scenario sets elsewhere (``model``, ``time_budget``, the slide speed
-#: ``plate.slide_speed``), and ``pressure_centre_estimate``: the planner's
-#: estimate of the pressure centre in E, m (the paper: the pad's centre).
-PlannerConfig = dataclasses.make_dataclass(
-    "PlannerConfig",
-    _config_fields(PlannerParams, exclude=(
-        "model", "time_budget", "slide_speed_estimate")) + [
-        ("pressure_centre_estimate", list[float], dataclasses.field(
-            default_factory=lambda: [0.0, 0.0]))],
-    namespace={"__module__": __name__,
-               "__doc__": "PlannerParams' fields (SI) for a scenario file."})
-
-
-@dataclasses.dataclass
-class ControllerConfig:
-    """The PI correction's gains per stage (centre, goal, orientation);
-    see vib2move_drake.controller for the error each acts on (m in stages
-    1-2, rad in stage 3).  kp, ki: per unit error (times the planner's gain
-    to a tilt); correction_limit: rad; integral_limit: the error's unit."""
-    kp: list[float] = dataclasses.field(
-        default_factory=lambda: [0.3, 0.3, 0.0])
-    ki: list[float] = dataclasses.field(
-        default_factory=lambda: [0.5, 0.5, 0.5])
-    correction_limit: list[float] = dataclasses.field(
-        default_factory=lambda: [0.3, 0.3, math.radians(30.0)])
-    integral_limit: list[float] = dataclasses.field(
-        default_factory=lambda: [0.005, 0.005, math.radians(30.0)])
+#: The station kinds, by the name ``RunResult.station`` reports.
+STATION_KINDS = {SimStation: "sim", LoopbackStation: "loopback",
+                 HardwareStation: "hardware"}
 
 
 @dataclasses.dataclass
 class Scenario:
-    """One simulated reconfiguration: every setting of the diagram.
+    """One reconfiguration: every setting of the run diagram.
 
-    ``seed`` fixes the plate variation, the step noise and the camera noise.
-    ``time_budget`` is the simulated time, s, after which a run fails.
-    ``station`` picks the station (STATIONS): "sim" (build_sim_station),
-    "hardware" (the LCM station of ``hardware`` against the real drivers)
-    or "loopback" (that station against simulated drivers on memq://); see
-    vib2move_drake.hardware.station.build_station.
+    ``seed`` fixes the simulated plate's differences, its step noise and the
+    camera noise.  ``planner`` (with its limit-surface ``model`` and
+    ``time_budget``) and ``controller`` are the controller's; ``actuator``
+    the gripper's planar rate limits (every station: the hardware station
+    limits its command the same way); ``robot`` the arm and the working
+    plane; ``station`` which station, with its own settings; ``simulator``
+    Drake's SimulatorConfig (``target_realtime_rate``: 0 as fast as
+    possible; the hardware station always runs at 1).
     """
     seed: int = 0
-    time_budget: float = 120.0
     task: TaskConfig = dataclasses.field(default_factory=TaskConfig)
-    model: ModelConfig = dataclasses.field(default_factory=ModelConfig)
-    plate: PlateConfig = dataclasses.field(default_factory=PlateConfig)
-    variation: VariationConfig = dataclasses.field(
-        default_factory=VariationConfig)
+    planner: PlannerParams = dataclasses.field(default_factory=PlannerParams)
+    controller: PIParams = dataclasses.field(default_factory=PIParams)
     actuator: ActuatorConfig = dataclasses.field(
         default_factory=ActuatorConfig)
-    sensor: SensorConfig = dataclasses.field(default_factory=SensorConfig)
-    planner: PlannerConfig = dataclasses.field(default_factory=PlannerConfig)
-    controller: ControllerConfig = dataclasses.field(
-        default_factory=ControllerConfig)
     robot: RobotConfig = dataclasses.field(default_factory=RobotConfig)
-    station: str = "sim"
-    hardware: HardwareConfig = dataclasses.field(
-        default_factory=HardwareConfig)
+    station: typing.Union[SimStation, LoopbackStation, HardwareStation] = \
+        dataclasses.field(default_factory=SimStation)
+    simulator: SimulatorConfig = dataclasses.field(
+        default_factory=SimulatorConfig)
+
+    @property
+    def station_kind(self) -> str:
+        """"sim", "loopback" or "hardware"."""
+        return STATION_KINDS[type(self.station)]
+
+    @property
+    def simulated_plate(self):
+        """The simulated plate's config (LimitSurfacePlate or
+        PhysicsPlantParams), None on hardware."""
+        return getattr(self.station, "plate", None)
+
+    @property
+    def hardware(self) -> HardwareConfig | None:
+        """The LCM interface's config (loopback, hardware), else None."""
+        return getattr(self.station, "interface", None)
 
 
-def load_scenario(filename=None, *, data: str | None = None) -> Scenario:
-    """Loads a Scenario from ``filename`` (default systems/sim.yaml) or from a
-    YAML string ``data``; keys left out keep their defaults."""
+def scenario_path(name_or_file) -> Path:
+    """The file of a bundled scenario's name (BUNDLED) or the path given.
+    ValueError naming it and the bundled names when neither exists."""
+    text = str(name_or_file)
+    if text in BUNDLED:
+        return systems_dir() / f"{text}.yaml"
+    path = Path(text)
+    if path.is_dir():
+        raise ValueError(f"scenario {text!r} is a directory; give a YAML "
+                         f"file or one of {list(BUNDLED)}")
+    if not path.is_file():
+        raise ValueError(f"scenario {text!r}: no such file, and not one of "
+                         f"the bundled scenarios {list(BUNDLED)}")
+    return path
+
+
+def _load(what: str, **kwargs) -> Scenario:
+    try:
+        return yaml_load_typed(schema=Scenario, **kwargs)
+    except (RuntimeError, ValueError, TypeError, KeyError) as error:
+        message = " ".join(str(error).split())
+        raise ValueError(f"{what}: {message}") from None
+
+
+def load_scenario(scenario=None, *, text: str | None = None,
+                  data: str | None = None) -> Scenario:
+    """The Scenario of ``scenario`` (a bundled name of BUNDLED or a YAML
+    file; default "sim"), or of the YAML string ``data``, with the YAML
+    ``text`` applied on top (keys it leaves out keep their values).
+    ValueError naming the file and the field for a missing file, unknown
+    keys, wrong types or a bad value."""
     if data is not None:
-        return yaml_load_typed(schema=Scenario, data=data,
-                               defaults=Scenario())
-    path = Path(filename) if filename else systems_dir() / "sim.yaml"
-    return yaml_load_typed(schema=Scenario, filename=str(path),
-                           defaults=Scenario())
+        result = _load("scenario data", data=data, defaults=Scenario())
+    else:
+        path = scenario_path(scenario or "sim")
+        try:
+            path.read_text()
+        except (OSError, UnicodeDecodeError) as error:
+            raise ValueError(f"scenario {str(path)!r}: cannot read it "
+                             f"({error.__class__.__name__})") from None
+        result = _load(f"scenario {str(scenario or path)!r}",
+                       filename=str(path), defaults=Scenario())
+    if text:
+        result = _load("--scenario-text", data=text, defaults=result)
+    return validate(result)
 
 
-def seeds(seed: int) -> dict[str, int]:
-    """Independent child seeds for the plate, its step noise and the camera."""
-    children = np.random.SeedSequence(int(seed)).spawn(3)
-    names = ("variation", "steps", "sensor")
-    return {name: int(child.generate_state(1)[0])
-            for name, child in zip(names, children)}
+def validate(scenario: Scenario) -> Scenario:
+    """Checks every section (ValueError naming the section and field)."""
+    for name, section in (("planner", scenario.planner),
+                          ("controller", scenario.controller),
+                          ("actuator", scenario.actuator),
+                          ("robot", scenario.robot)):
+        _checked(name, section)
+    station = scenario.station
+    for field in dataclasses.fields(station):
+        section = getattr(station, field.name)
+        if hasattr(section, "validate"):
+            _checked(f"station.{field.name}", section)
+    if isinstance(station, LoopbackStation) and not \
+            station.interface.lcm_url.startswith("memq://"):
+        raise ValueError(
+            f"station.interface.lcm_url = {station.interface.lcm_url!r}: "
+            f"the loopback runs on memq:// only")
+    return scenario
 
 
-def sample_variation(scenario: Scenario, anisotropy=(1.0, 1.0)
-                     ) -> PlateVariation:
-    """The simulated plate's differences for this scenario's seed.
+def _checked(name, section):
+    try:
+        section.validate()
+    except ValueError as error:
+        text = str(error)
+        raise ValueError(text if text.startswith(name) else
+                         f"{name}.{text}") from None
 
-    ``anisotropy`` is the plate's (a1, a2) from plates.yaml.  Off (the
-    planner's model, exactly) when ``scenario.variation.enabled`` is false.
-    """
-    config = scenario.variation
-    seed = seeds(scenario.seed)
-    if not config.enabled:
-        return PlateVariation(seed=seed["steps"])
-    check_range("variation.pressure_centre_max_offset",
-                config.pressure_centre_max_offset, 0.0,
-                scenario.model.pad_radius, "m")
-    low, high = config.rc_scale_range
-    rng = np.random.default_rng(seed["variation"])
-    offset = rng.uniform(-1.0, 1.0, 2) * config.pressure_centre_max_offset
-    return PlateVariation(
-        pressure_centre_offset=[float(v) for v in offset],
-        rc_scale=float(rng.uniform(low, high)),
-        anisotropy=[float(v) for v in (anisotropy if
-                                       config.use_plate_anisotropy
-                                       else (1.0, 1.0))],
-        step_noise=config.step_noise,
-        seed=seed["steps"])
+
+def dump_scenario(scenario: Scenario) -> str:
+    """The whole scenario as YAML (every field, defaults included)."""
+    return yaml_dump_typed(scenario)
+

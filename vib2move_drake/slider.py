@@ -93,7 +93,8 @@ class LimitSurfaceSlider(LeafSystem):
         check_range("slide_speed", slide_speed, 1e-5, 1.0, "m/s")
         check_range("update_period", update_period, 1e-5, 1.0, "s")
         variation = variation or PlateVariation()
-        self._params = variation.apply(params or LimitSurfaceParams())
+        self._params = variation.apply(
+            params or LimitSurfaceParams()).validate()
         self._step = slide_speed * update_period
         self._factors = variation.step_factors().tolist()
         self._gripper_pose = self.DeclareVectorInputPort("gripper_pose", 3)

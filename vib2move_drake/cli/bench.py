@@ -8,8 +8,7 @@ import os
 
 from vib2move_drake.cli.parsing import positive_int
 
-#: --plant's values (scenario.PLATE_MODELS; kept here so that building the
-#: parser imports no Drake).
+#: --plant's values: the simulated plates (the station's plate configs).
 PLANTS = ("limit_surface", "physics")
 
 HELP = ("The paper's experiment in simulation: Table II (reconfigurations "
@@ -38,8 +37,12 @@ def add_arguments(parser):
                         help="worker processes (default 2)")
     parser.add_argument("--plates", default=None, metavar="1,2,...",
                         help="only these plate ids (default all six)")
-    parser.add_argument("--scenario", metavar="FILE.yaml", default=None,
-                        help="scenario file (default systems/sim.yaml)")
+    parser.add_argument("--scenario", metavar="NAME|FILE.yaml",
+                        default="sim",
+                        help="a bundled scenario or a YAML file with a "
+                             "simulated station (default sim)")
+    parser.add_argument("--scenario-text", metavar="YAML", default=None,
+                        help="YAML applied on top of the scenario")
     parser.add_argument("--plant", choices=PLANTS, default=None,
                         help="the simulated plate (sets plate.model; "
                              "default the scenario's, limit_surface in "
@@ -59,17 +62,32 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
+    # Drake is imported here: the parser must build without it (the Pi).
     from vib2move_drake import bench
+    from vib2move_drake.physics import PhysicsPlantParams
     from vib2move_drake.scenario import load_scenario
+    from vib2move_drake.sim_station import LimitSurfacePlate
 
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(args.scenario, text=args.scenario_text)
+    station = scenario.station
+    if not hasattr(station, "plate") or scenario.station_kind != "sim":
+        raise ValueError(f"--scenario {args.scenario!r} names a "
+                         f"{scenario.station_kind} station; the bench "
+                         f"simulates (a !SimStation)")
+    if args.plant == "physics" and not isinstance(station.plate,
+                                                  PhysicsPlantParams):
+        station.plate = PhysicsPlantParams()
+    if args.plant == "limit_surface" and not isinstance(station.plate,
+                                                        LimitSurfacePlate):
+        station.plate = LimitSurfacePlate()
     if args.ideal:
-        scenario.variation.enabled = False
-    if args.plant is not None:
-        scenario.plate.model = args.plant
+        if not isinstance(station.plate, LimitSurfacePlate):
+            raise ValueError("--ideal applies to the limit-surface plate "
+                             "only")
+        station.plate.variation.enabled = False
     if not args.robot:
         scenario.robot.enabled = False
-    if args.model and scenario.plate.model == "physics":
+    if args.model and isinstance(station.plate, PhysicsPlantParams):
         return _physics_model(scenario, args)
     if args.model:
         pulses = args.trials or bench.PAPER_TABLE_I["pulses"]
@@ -102,7 +120,7 @@ def run(args) -> int:
                           "files": result["files"]}))
     else:
         print(bench.format_table_ii(result["table"],
-                                    not scenario.variation.enabled))
+                                    bench.is_ideal(scenario)))
         print(f"wall time {result['wall_time_s']:.1f} s on "
               f"{args.processes} processes")
         for name, path in result["files"].items():
@@ -130,16 +148,15 @@ def _physics_model(scenario, args) -> int:
     import math
 
     from vib2move_drake import bench
-    from vib2move_drake.physics_plant import physics_table_i
-    from vib2move_drake.planner import PlannerParams
+    from vib2move_drake.physics import physics_table_i
 
     plate_ids = _plate_ids(args) or range(1, 7)
-    model = PlannerParams.from_scenario(scenario).model
+    model = scenario.planner.model
     result = physics_table_i(
         model, plate_ids=plate_ids, pulses=args.trials or 120,
         fit_pulses=args.fit_pulses,
         duration=scenario.planner.pulse_duration, seed=args.seed,
-        params=scenario.plate.physics.params(), processes=args.processes,
+        params=scenario.station.plate, processes=args.processes,
         progress=not args.json)
     if args.json:
         print(json.dumps({k: v for k, v in result.items()}))
@@ -151,7 +168,7 @@ def _physics_model(scenario, args) -> int:
           f"{result['c']:g}) vs physics plate")
     print(f"  fitted slide speed:    {result['slide_speed'] * 1e3:.2f} mm/s "
           f"(planner's estimate in the scenario: "
-          f"{scenario.plate.slide_speed * 1e3:.2f} mm/s)")
+          f"{scenario.planner.slide_speed_estimate * 1e3:.2f} mm/s)")
     print(f"  model vs physics:      RMSE position "
           f"{result['rmse_position'] * 1e3:.3f} mm, orientation "
           f"{math.degrees(result['rmse_orientation']):.3f} deg")

@@ -6,7 +6,14 @@ import csv
 import math
 from pathlib import Path
 
+import numpy as np
+
 from vib2move_drake.cli.parsing import positive_int
+from vib2move_drake.devices.calibration import (estimate_camera_to_plane,
+                                                save_calibration)
+from vib2move_drake.devices.camera import RealSenseSource
+from vib2move_drake.devices.tags import (CameraModel, TagDetector,
+                                         load_tag_layouts)
 
 HELP = ("Estimate the camera-to-plane transform X_CP from images of the "
         "gripper's tag at known gripper poses.")
@@ -61,13 +68,7 @@ def read_poses(path):
 
 
 def run(args) -> int:
-    import cv2
-    import numpy as np
-
-    from vib2move_drake.hardware.calibration import (
-        estimate_camera_to_plane, save_calibration)
-    from vib2move_drake.hardware.tags import (CameraModel, TagDetector,
-                                              load_tag_layouts)
+    import cv2  # optional (hardware extra): imported on use
 
     distortion = tuple(_floats(args.distortion, (4, 5, 8), "--distortion")
                        ) if args.distortion else ()
@@ -84,7 +85,6 @@ def run(args) -> int:
         images[name] = image
     height, width = next(iter(images.values())).shape
     if intrinsics is None:
-        from vib2move_drake.hardware.camera import RealSenseSource
         source = RealSenseSource(width, height)
         camera = source.camera_model()
         source.close()

@@ -67,15 +67,20 @@ def add_task_arguments(parser, *, object_required: bool):
 
 
 def scenario_with_task(args):
-    """The scenario of ``args.scenario`` (None: systems/sim.yaml) with the
-    task options every run command takes applied: ``--object``, ``--goal``,
-    ``--start`` and ``--seed`` (poses already in SI)."""
+    """The scenario of ``args.scenario`` (a bundled name or a file) with
+    ``args.scenario_text`` on top and the task options every run command
+    takes applied: ``--object``, ``--goal``, ``--start`` and ``--seed``
+    (poses already in SI)."""
+    # Drake is imported here, not at the top: the parser of every
+    # subcommand must build without Drake (`vib2move relay` on a Pi).
     from vib2move_drake.plates import get_plate
     from vib2move_drake.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario)
-    get_plate(args.object)          # ValueError naming the known ids
-    scenario.task.object_id = args.object
+    scenario = load_scenario(args.scenario,
+                             text=getattr(args, "scenario_text", None))
+    if args.object is not None:
+        get_plate(args.object)          # ValueError naming the known ids
+        scenario.task.object_id = args.object
     scenario.task.goal = list(args.goal)
     if args.start is not None:
         scenario.task.start = list(args.start)
@@ -83,12 +88,3 @@ def scenario_with_task(args):
         scenario.seed = args.seed
     return scenario
 
-
-def print_outcome(result, scored_on: str, timing: str):
-    """The three summary lines of a run (``result``: EpisodeResult or
-    RunResult): outcome and reason, final error of ``scored_on`` vs the goal
-    (mm, degrees), pulses and ``timing``."""
-    print(f"{'success' if result.success else 'FAILED'}: {result.reason}")
-    print(f"final error ({scored_on} vs goal): "
-          f"{result.final_error_mm:.2f} mm, {result.final_error_deg:.2f} deg")
-    print(f"pulses {result.pulses}, {timing}")

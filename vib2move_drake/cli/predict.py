@@ -50,7 +50,7 @@ def run(args) -> int:
     from vib2move_drake.validation import check_range
 
     params = LimitSurfaceParams(pad_radius=args.radius_mm / 1000.0, c=args.c,
-                                modified=not args.plain)
+                                modified=not args.plain).validate()
     delta = check_range("--step-mm", args.step_mm, 1e-3, 50.0, "mm") / 1e3
     theta = math.radians(check_range("--gripper-angle", args.gripper_angle,
                                      -180.0, 180.0, "deg"))

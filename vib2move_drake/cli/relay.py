@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+from vib2move_drake.cli import CliError
 from vib2move_drake.cli.parsing import finite_float
+from vib2move_drake.devices import messages
+from vib2move_drake.devices.config import RelayConfig
+from vib2move_drake.devices.relay import Relay, echo_stdout
 
 HELP = ("Drive the vibration relay from the station's heartbeat (Raspberry "
         "Pi; needs the lcm and gpiozero packages).")
 
 
 def add_arguments(parser):
-    from vib2move_drake.hardware.config import HardwareConfig, RelayConfig
-    hw, relay = HardwareConfig(), RelayConfig()
+    relay = RelayConfig()
     parser.add_argument("--lcm-url", required=True, metavar="URL",
                         help="LCM bus of the station, e.g. "
                              "udpm://239.255.76.67:7667?ttl=1")
@@ -18,10 +21,10 @@ def add_arguments(parser):
                         help="where to publish the status (default: the "
                              "same bus), e.g. file://relay.lcmlog?mode=w")
     parser.add_argument("--command-channel",
-                        default=hw.vibration_command_channel,
+                        default=messages.VIBRATION_COMMAND_CHANNEL,
                         help="default %(default)s")
     parser.add_argument("--status-channel",
-                        default=hw.vibration_status_channel,
+                        default=messages.VIBRATION_STATUS_CHANNEL,
                         help="default %(default)s")
     parser.add_argument("--pin", type=int, default=relay.gpio_pin,
                         help="BCM GPIO number of the relay input "
@@ -52,18 +55,15 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from vib2move_drake.hardware.config import RelayConfig
-    from vib2move_drake.hardware.relay import Relay, echo_stdout
-
     config = RelayConfig(gpio_pin=args.pin, active_high=args.active_high,
                          heartbeat_timeout=args.timeout,
                          max_on_time=args.max_on,
                          status_period=args.status_period).validate()
     if "://" not in args.lcm_url:
         raise ValueError(f"--lcm-url {args.lcm_url!r} is not an LCM URL")
+    # gpiozero is optional (the hardware extra): imported on use.
     from gpiozero.exc import BadPinFactory
 
-    from vib2move_drake.cli import CliError
     try:
         relay = Relay(config, args.lcm_url, args.command_channel,
                       args.status_channel, status_url=args.status_url,

@@ -6,13 +6,20 @@ import math
 from pathlib import Path
 
 from vib2move_drake.cli.parsing import finite_float, positive_int
+from vib2move_drake.devices import messages
+from vib2move_drake.devices.calibration import load_calibration
+from vib2move_drake.devices.camera import open_source
+from vib2move_drake.devices.config import CameraConfig
+from vib2move_drake.devices.synthetic import tag_image
+from vib2move_drake.devices.tags import load_tag_layouts, plate_layout
+from vib2move_drake.devices.tracker import PlateTracker, run_tracker
+from vib2move_drake.validation import check_range
 
 HELP = ("Track the plate's AprilTags in camera frames and publish its pose "
         "(lcmt_planar_manipuland_status) on LCM.")
 
 
 def add_arguments(parser):
-    from vib2move_drake.hardware.config import CameraConfig, HardwareConfig
     parser.add_argument("--source", default=CameraConfig().source,
                         help="realsense, opencv:N (device N), a folder of "
                              "images or a video file (default %(default)s)")
@@ -25,7 +32,7 @@ def add_arguments(parser):
                         help="LCM bus to publish on, e.g. "
                              "udpm://239.255.76.67:7667?ttl=1")
     parser.add_argument("--channel",
-                        default=HardwareConfig().plate_pose_channel,
+                        default=messages.PLATE_POSE_CHANNEL,
                         help="default %(default)s")
     parser.add_argument("--fps", type=finite_float, metavar="HZ",
                         help="pace a folder of images at this rate "
@@ -52,10 +59,9 @@ def add_arguments(parser):
 
 
 def _write_tags(args) -> int:
+    # Pillow is not a declared dependency (matplotlib brings it): on use.
     from PIL import Image
 
-    from vib2move_drake.hardware.synthetic import tag_image
-    from vib2move_drake.hardware.tags import load_tag_layouts
     layouts = load_tag_layouts()
     keys = ["gripper"] + ([args.object] if args.object is not None
                           else sorted(k for k in layouts if k != "gripper"))
@@ -79,9 +85,8 @@ def _write_tags(args) -> int:
 def _capture(args) -> int:
     """--save-frames without --calibration: only save frames (e.g. the
     calibration views, before there is a calibration)."""
-    import cv2
+    import cv2  # optional (hardware extra): imported on use
 
-    from vib2move_drake.hardware.camera import open_source
     out = Path(args.save_frames)
     out.mkdir(parents=True, exist_ok=True)
     source = open_source(args.source, fps=args.fps)
@@ -112,13 +117,7 @@ def run(args) -> int:
                if value is None]
     if missing:
         raise ValueError(f"tracking needs {', '.join(missing)}")
-    import lcm
-
-    from vib2move_drake.hardware.calibration import load_calibration
-    from vib2move_drake.hardware.camera import open_source
-    from vib2move_drake.hardware.tags import plate_layout
-    from vib2move_drake.hardware.tracker import PlateTracker, run_tracker
-    from vib2move_drake.validation import check_range
+    import lcm  # optional (hardware extra): imported on use
 
     residual = check_range("--max-residual-mm", args.max_residual_mm, 0.01,
                            50.0, "mm") / 1e3
@@ -136,7 +135,7 @@ def run(args) -> int:
 
     def echo(frame, estimate):
         if save:
-            import cv2
+            import cv2  # optional (hardware extra): imported on use
             cv2.imwrite(str(save / f"frame_{saved[0]:06d}.png"), frame.image)
             saved[0] += 1
         if args.quiet:

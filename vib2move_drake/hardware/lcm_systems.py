@@ -37,7 +37,7 @@ from pydrake.manipulation import (IiwaCommandSender, IiwaControlMode,
                                   SchunkWsgStatusReceiver)
 
 from vib2move_drake import ports
-from vib2move_drake.hardware import messages
+from vib2move_drake.devices import messages
 from vib2move_drake.hardware.config import HardwareConfig
 
 IIWA_POSITION_COMMAND = "iiwa_position_command"  # guard input, rad (7,)

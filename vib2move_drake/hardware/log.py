@@ -4,8 +4,8 @@ The file format is LCM's event log (what ``lcm-logger`` writes and
 ``lcm.EventLog`` reads): per event a big-endian sync word 0xEDA1DA01, event
 number (int64), timestamp (int64, microseconds), channel length (int32),
 data length (int32), the channel, the data.  Reading and writing it here
-needs neither the ``lcm`` package nor Drake; decoding the iiwa and WSG
-messages needs Drake's ``drake`` lcmtypes.
+needs no ``lcm`` package; decoding the iiwa and WSG messages uses Drake's
+``drake`` lcmtypes.
 """
 
 from __future__ import annotations
@@ -16,8 +16,12 @@ import time
 
 import numpy as np
 
-from vib2move_drake.hardware import messages
+from vib2move_drake.devices import messages
 from vib2move_drake.hardware.config import HardwareConfig
+from vib2move_drake.limit_surface import finger_in_object
+from vib2move_drake.recording import Recording
+from vib2move_drake.robot.kinematics import ArmKinematics
+from vib2move_drake.scenario import Scenario, load_scenario
 
 _SYNC = 0xEDA1DA01
 _HEADER = struct.Struct(">Iqqii")
@@ -186,23 +190,10 @@ def load_run_log(path, config: HardwareConfig | None = None) -> RunLog:
     return RunLog(t0_utime=t0 or 0, other_channels=other, **series)
 
 
-def describe(log: RunLog) -> str:
-    """A few lines saying what a run log holds (for the CLI)."""
-    lines = []
-    for field in ("iiwa_status", "iiwa_command", "wsg_status", "wsg_command",
-                  "vibration_command", "vibration_status", "plate_pose"):
-        s = getattr(log, field)
-        span = f"{s.t[0]:.3f}..{s.t[-1]:.3f} s" if len(s) else "-"
-        lines.append(f"{field:18s} {len(s):7d} messages  {span}")
-    for channel, n in sorted(log.other_channels.items()):
-        lines.append(f"{channel:18s} {n:7d} messages (not decoded)")
-    return "\n".join(lines)
-
-
 # --- The run channels and the replay ----------------------------------------
 #
 # `vib2move run` publishes these on the run's bus (so they are in its log),
-# all as lcmt_drake_signal (vib2move_drake.hardware.messages.
+# all as lcmt_drake_signal (vib2move_drake.devices.messages.
 # encode_drake_signal), SI units:
 #   VIB2MOVE_RUN_INFO      once at the start: RUN_INFO_COORDS (plate id,
 #                          seed, goal q_g, start q_r, gripper start q_e).
@@ -279,9 +270,6 @@ def recording_from_lcmlog(path, config: HardwareConfig | None = None):
     (default: the logged scenario's ``hardware``).  ValueError naming the
     file when it is not a log of ``vib2move run``.
     """
-    from vib2move_drake.limit_surface import finger_in_object
-    from vib2move_drake.recording import Recording
-
     t0 = None
     info = scenario_yaml = end = None
     stage_t, stage_v, truth_t, truth_v = [], [], [], []
@@ -307,10 +295,9 @@ def recording_from_lcmlog(path, config: HardwareConfig | None = None):
         raise ValueError(
             f"{path}: not a log of `vib2move run` (no {RUN_INFO_CHANNEL} or "
             f"{STAGE_CHANNEL} messages)")
-    from vib2move_drake.scenario import Scenario, load_scenario
     scenario = (load_scenario(data=scenario_yaml) if scenario_yaml
                 else Scenario())
-    config = config or scenario.hardware
+    config = config or scenario.hardware or HardwareConfig()
     log = load_run_log(path, config)
     if len(log.iiwa_status) == 0:
         raise ValueError(f"{path}: no {config.iiwa_status_channel} messages;"
@@ -318,7 +305,6 @@ def recording_from_lcmlog(path, config: HardwareConfig | None = None):
     t = np.asarray(stage_t)
     q = _hold(log.iiwa_status.t, log.iiwa_status.values, t,
               log.iiwa_status.values[0])
-    from vib2move_drake.robot.kinematics import ArmKinematics
     kinematics = ArmKinematics(scenario.robot.validate())
     unique, inverse = np.unique(q, axis=0, return_inverse=True)
     q_e = np.array([kinematics.forward(row) for row in unique])[
@@ -344,5 +330,5 @@ def recording_from_lcmlog(path, config: HardwareConfig | None = None):
         goal=goal, object_id=int(info["object_id"]),
         scenario_yaml=scenario_yaml or "", seed=int(info["seed"]),
         source="lcmlog",
-        pressure_centre=scenario.planner.pressure_centre_estimate,
+        pressure_centre=list(scenario.planner.model.pressure_centre),
         reason=end[1] if end else "")

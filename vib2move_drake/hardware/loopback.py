@@ -13,7 +13,7 @@ messages:
 - the relay: VIB2MOVE_VIBRATION_COMMAND -> SimulatedRelay (the relay's own
   logic, relay_step) -> the pads' vibration and VIB2MOVE_VIBRATION_STATUS;
 - the plate and camera: the FK of the simulated arm's joints drives the
-  simulated plate (station.build_plate: the LimitSurfaceSlider with the
+  simulated plate (sim_station.build_plate: the LimitSurfaceSlider with the
   seed's PlateVariation) and the PoseSensor of the simulated station
   (same seed, same noise), whose images PlatePosePublisher publishes on
   VIB2MOVE_PLATE_POSE as the tracker would (encode_plate_pose);
@@ -41,9 +41,14 @@ from pydrake.manipulation import (IiwaCommandReceiver, IiwaControlMode,
                                   SchunkWsgStatusSender, kIiwaLcmStatusPeriod)
 
 from vib2move_drake import ports
+from vib2move_drake.devices import messages
+from vib2move_drake.devices.relay import RelayState, relay_step
 from vib2move_drake.hardware import log as runlog
-from vib2move_drake.hardware import messages
-from vib2move_drake.hardware.relay import RelayState, relay_step
+from vib2move_drake.hardware.station import (DrakeSignalPublisher,
+                                             make_kinematics)
+from vib2move_drake.robot.models import PLATE_THICKNESS
+from vib2move_drake.robot.systems import JointsToPlanarPose
+from vib2move_drake.sim_station import PoseSensor, build_plate, seeds
 
 #: The simulated devices build_loopback_drivers can add.
 DEVICES = ("iiwa", "wsg", "relay", "tracker")
@@ -241,7 +246,8 @@ def build_loopback_drivers(scenario, lcm, *, variation=None, kinematics=None,
                            devices=None):
     """The simulated drivers of the loopback on ``lcm`` (memq://), as a
     Diagram with no inputs: add it beside the hardware station (which adds
-    the LcmInterfaceSystem) and call :func:`start_drivers` before running.
+    the LcmInterfaceSystem); before running, they send their status once
+    (vib2move_drake.hardware.station.prepare_hardware_station).
 
     The arm starts at the IK of ``scenario.task.gripper_start``, the plate
     at ``scenario.task.start``; ``variation`` overrides the seed's plate
@@ -250,24 +256,14 @@ def build_loopback_drivers(scenario, lcm, *, variation=None, kinematics=None,
     station).  Outputs: object_pose_true, finger_in_object_true (3 each),
     iiwa_position_measured (7, rad) and vibration (1).
     """
-    from vib2move_drake.plates import get_plate
-    from vib2move_drake.robot.models import PLATE_THICKNESS
-    from vib2move_drake.robot.systems import JointsToPlanarPose
-    from vib2move_drake.scenario import sample_variation, seeds
-    from vib2move_drake.station import PoseSensor, build_plate
-
     devices = tuple(DEVICES if devices is None else devices)
     unknown = sorted(set(devices) - set(DEVICES))
     if unknown:
         raise ValueError(f"devices {unknown} unknown; accepted: "
                          f"{list(DEVICES)}")
     if kinematics is None:
-        from vib2move_drake.hardware.station import make_kinematics
         kinematics = make_kinematics(scenario)
     config = scenario.hardware.validate()
-    plate_spec = get_plate(scenario.task.object_id)
-    if variation is None:
-        variation = sample_variation(scenario, plate_spec.anisotropy)
     builder = DiagramBuilder()
 
     def subscriber(channel, lcm_type, cpp):
@@ -359,11 +355,9 @@ def build_loopback_drivers(scenario, lcm, *, variation=None, kinematics=None,
     builder.Connect(vibration, plate.GetInputPort("vibration"))
 
     # The camera and the tracker.
-    sen = scenario.sensor
+    sen = scenario.station.camera
     camera = builder.AddNamedSystem("camera", PoseSensor(
-        position_noise=sen.position_noise, angle_noise=sen.angle_noise,
-        rate=sen.rate, latency=sen.latency,
-        seed=seeds(scenario.seed)["sensor"]))
+        sen, seed=seeds(scenario.seed)["sensor"]))
     builder.Connect(plate.GetOutputPort("object_pose"),
                     camera.get_input_port())
     if "tracker" in devices:
@@ -374,7 +368,6 @@ def build_loopback_drivers(scenario, lcm, *, variation=None, kinematics=None,
                             tracker.GetInputPort(name))
 
     # The truth, for scoring and the replay (simulation only).
-    from vib2move_drake.hardware.station import DrakeSignalPublisher
     truth = builder.AddNamedSystem("truth", Multiplexer([3, 3]))
     builder.Connect(plate.GetOutputPort("object_pose"),
                     truth.get_input_port(0))
@@ -396,9 +389,3 @@ def build_loopback_drivers(scenario, lcm, *, variation=None, kinematics=None,
     diagram.set_name("loopback_drivers")
     return diagram
 
-
-def start_drivers(drivers, root_context):
-    """The simulated drivers were running before the station: each sends
-    its current status now (ForcedPublish), so the station can seed itself
-    from the arm's first status before the Simulator initialises."""
-    drivers.ForcedPublish(drivers.GetMyContextFromRoot(root_context))

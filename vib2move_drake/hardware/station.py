@@ -1,8 +1,8 @@
-"""The hardware station, the station selector and the run loop (issue 5).
+"""The hardware station: the station contract over LCM.
 
-The hardware station is a Diagram that exports the station contract of
-:mod:`vib2move_drake.ports` -- the same port names as the simulated station
--- and behind them talks LCM to the devices (:func:`add_hardware_interfaces`):
+A Diagram that exports the port names of :mod:`vib2move_drake.ports` -- the
+same as the simulated station -- and behind them talks LCM to the devices
+(:func:`vib2move_drake.hardware.lcm_systems.add_hardware_interfaces`):
 
     gripper_pose_command -> GripperActuator (planar rate limits, scenario.
         actuator) -> PlanarPoseToJoints (IK) -> IiwaPositionGuard ->
@@ -13,16 +13,15 @@ The hardware station is a Diagram that exports the station contract of
         VibrationEdgeSender (at once on a change) -> relay
     relay status -> vibration_state; tracker -> object_pose_measured, _age
 
-:func:`build_station` picks the station the scenario's ``station`` names
-("sim", "hardware", "loopback"); :func:`run_scenario` runs it with the
-controller of :func:`vib2move_drake.controller.build_controller`, connected
-by port name, and records hardware and loopback runs as LCM logs.  Units SI
-(m, rad, s); times are station (context) time unless said otherwise.
+Before its first step the station starts where the arm is:
+:func:`prepare_hardware_station` waits for the arm's first status and seeds
+the IK, the rate limiter and the measured joints with it
+(vib2move_drake.station.Station.prepare calls it).  Units SI (m, rad, s);
+times are station (context) time unless said otherwise.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import re
 import time
 
@@ -30,22 +29,18 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import (BasicVector, DiagramBuilder,
                                        EventStatus, LeafSystem)
-from pydrake.systems.primitives import LogVectorOutput, PassThrough
+from pydrake.systems.primitives import PassThrough
 
 from drake import lcmt_iiwa_status
 
 from vib2move_drake import ports
-from vib2move_drake.episode import (goal_errors, logged_path, planner_outcome,
-                                    stage_monitor)
-from vib2move_drake.hardware import log as runlog
-from vib2move_drake.hardware import messages
+from vib2move_drake.devices import messages
 from vib2move_drake.hardware.lcm_systems import (IIWA_POSITION_COMMAND,
                                                  StatusTimeoutError,
-                                                 add_hardware_interfaces,
-                                                 send_vibration_off)
-
-#: The stations a scenario may select (Scenario.station).
-STATIONS = ("sim", "hardware", "loopback")
+                                                 add_hardware_interfaces)
+from vib2move_drake.robot.kinematics import ArmKinematics
+from vib2move_drake.robot.systems import JointsToPlanarPose, PlanarPoseToJoints
+from vib2move_drake.sim_station import GripperActuator
 
 #: Heartbeat seq numbers count up from 0; the messages VibrationEdgeSender
 #: sends on a change count up from here, so the relay sees each as fresh.
@@ -164,16 +159,9 @@ class DrakeSignalPublisher(LeafSystem):
             int(round(context.get_time() * 1000))), context.get_time())
 
 
-def _robot_config(scenario):
-    from vib2move_drake.robot.config import RobotConfig
-    config = getattr(scenario, "robot", None) or RobotConfig()
-    return config.validate()
-
-
-def make_kinematics(scenario):
+def make_kinematics(scenario) -> ArmKinematics:
     """The ArmKinematics of ``scenario.robot`` (shared by IK and FK)."""
-    from vib2move_drake.robot.kinematics import ArmKinematics
-    return ArmKinematics(_robot_config(scenario))
+    return ArmKinematics(scenario.robot.validate())
 
 
 def build_hardware_station(scenario, lcm, *, kinematics=None,
@@ -191,20 +179,13 @@ def build_hardware_station(scenario, lcm, *, kinematics=None,
     the arm is.  ``kinematics``: an ArmKinematics to share (default: one of
     scenario.robot).
     """
-    from vib2move_drake.robot.systems import (JointsToPlanarPose,
-                                              PlanarPoseToJoints)
-    from vib2move_drake.station import GripperActuator
-
     config = scenario.hardware.validate()
     kin = kinematics or make_kinematics(scenario)
     builder = DiagramBuilder()
     hw = add_hardware_interfaces(builder, config, lcm,
                                  add_lcm_interface=add_lcm_interface)
-    act = scenario.actuator
     limiter = builder.AddNamedSystem(RATE_LIMITER, GripperActuator(
-        max_turn_rate=act.max_turn_rate, max_speed=act.max_speed,
-        update_period=act.update_period,
-        initial_pose=scenario.task.gripper_start))
+        scenario.actuator, initial_pose=scenario.task.gripper_start))
     ik = builder.AddNamedSystem(IIWA_IK, PlanarPoseToJoints(kinematics=kin))
     measured = builder.AddNamedSystem(IIWA_MEASURED,
                                       SeededJointPositions(kin.home))
@@ -295,163 +276,6 @@ def wait_for_iiwa_status(lcm, config, timeout: float):
     return np.asarray(status.joint_position_measured, dtype=float)
 
 
-def _check_station(scenario):
-    if scenario.station not in STATIONS:
-        raise ValueError(f"station = {scenario.station!r}; accepted values "
-                         f"are {list(STATIONS)}")
-    if scenario.station == "loopback" and not \
-            scenario.hardware.lcm_url.startswith("memq://"):
-        raise ValueError(f"hardware.lcm_url = {scenario.hardware.lcm_url!r}"
-                         f": the loopback runs on memq:// only")
-
-
-def build_station(scenario, lcm=None, *, variation=None, kinematics=None):
-    """The station ``scenario.station`` names, as a Diagram with the port
-    names of vib2move_drake.ports.
-
-    "sim": build_sim_station(scenario, variation=variation) (``lcm``
-    unused).  "hardware" and "loopback": build_hardware_station on ``lcm``
-    (default: a DrakeLcm on ``scenario.hardware.lcm_url``; the loopback
-    accepts memq:// only); the loopback's simulated drivers are added beside
-    it by vib2move_drake.hardware.loopback.build_loopback_drivers.
-    ValueError for another station name.
-    """
-    _check_station(scenario)
-    if scenario.station == "sim":
-        from vib2move_drake.station import build_sim_station
-        return build_sim_station(scenario, variation=variation)
-    if lcm is None:
-        from pydrake.lcm import DrakeLcm
-        lcm = DrakeLcm(scenario.hardware.lcm_url)
-    return build_hardware_station(scenario, lcm, kinematics=kinematics)
-
-
-# --- The run loop ----------------------------------------------------------
-
-@dataclasses.dataclass
-class RunDiagram:
-    """What build_run_diagram built: the root ``diagram``, its ``station``,
-    ``controller`` and (loopback) ``drivers`` subsystems, and ``lcm``
-    (None for "sim")."""
-    kind: str
-    diagram: object
-    station: object
-    controller: object
-    drivers: object = None
-    lcm: object = None
-    connected: tuple = ()
-    loggers: dict = dataclasses.field(default_factory=dict)
-
-    def truth(self):
-        """The system exporting object_pose_true / finger_in_object_true
-        (the sim station or the loopback drivers), or None (hardware)."""
-        if self.kind == "sim":
-            return self.station
-        return self.drivers
-
-
-@dataclasses.dataclass
-class RunResult:
-    """The outcome of one run of ``vib2move run``.
-
-    final_error_mm / final_error_deg: the finger's distance from the goal
-    point in the plate (mm) and |phi - phi_g| (degrees), of the true pose
-    in simulation and loopback (``scored_on`` "true pose"), of the measured
-    poses on hardware ("measured pose").  path: (n, 5) rows (t s, q_r x m,
-    y m, phi rad, stage) when recorded.  log_path: the LCM log, if any.
-    """
-    station: str
-    success: bool
-    reason: str
-    final_error_mm: float
-    final_error_deg: float
-    scored_on: str
-    pulses: int
-    sim_time_s: float
-    stages: list
-    vibration_off: bool
-    final_finger_in_object: list
-    wall_time_s: float = 0.0
-    log_path: str | None = None
-    path: np.ndarray | None = None
-
-    def summary(self) -> dict:
-        """The JSON fields of ``vib2move run --json``."""
-        return {"station": self.station, "success": self.success,
-                "final_error_mm": self.final_error_mm,
-                "final_error_deg": self.final_error_deg,
-                "scored_on": self.scored_on, "pulses": self.pulses,
-                "sim_time_s": self.sim_time_s, "stages": self.stages,
-                "reason": self.reason, "log": self.log_path}
-
-
-def build_run_diagram(scenario, *, lcm=None, variation=None,
-                      pi_params=None, planner_params=None,
-                      log_period: float | None = None,
-                      devices=None) -> RunDiagram:
-    """The station ``scenario.station`` names + the controller of
-    build_controller, connected by port name (+ the loopback's simulated
-    drivers; ``devices`` picks which, default all).  With ``lcm`` stations
-    the stage is published on log.STAGE_CHANNEL.  ``log_period`` (s) adds
-    VectorLogSinks 'finger' (true q_r, when known) and 'stage'."""
-    from vib2move_drake.controller import PIParams, build_controller
-    from vib2move_drake.planner import STAGE, PlannerParams
-    from vib2move_drake.plates import get_plate
-    from vib2move_drake.station import connect_by_port_name
-
-    _check_station(scenario)
-    kind = scenario.station
-    plate = get_plate(scenario.task.object_id)
-    planner_params = planner_params or PlannerParams.from_scenario(scenario)
-    pi_params = pi_params or PIParams.from_scenario(scenario)
-    builder = DiagramBuilder()
-    kinematics = None
-    if kind != "sim":
-        if lcm is None:
-            from pydrake.lcm import DrakeLcm
-            lcm = DrakeLcm(scenario.hardware.lcm_url)
-        kinematics = make_kinematics(scenario)
-    station = builder.AddSystem(build_station(
-        scenario, lcm, variation=variation, kinematics=kinematics))
-    controller = builder.AddSystem(build_controller(
-        plate, scenario.task.goal, planner_params, pi_params))
-    connected = tuple(connect_by_port_name(builder, station, controller))
-    drivers = None
-    if kind == "loopback":
-        from vib2move_drake.hardware.loopback import build_loopback_drivers
-        drivers = builder.AddSystem(build_loopback_drivers(
-            scenario, lcm, variation=variation, kinematics=kinematics,
-            devices=devices))
-    if lcm is not None:
-        stage_pub = builder.AddNamedSystem("stage_publisher",
-                                           DrakeSignalPublisher(
-            lcm, runlog.STAGE_CHANNEL, runlog.STAGE_COORDS,
-            planner_params.update_period))
-        builder.Connect(controller.GetOutputPort(STAGE),
-                        stage_pub.get_input_port())
-    loggers = {}
-    if log_period:
-        truth = station if kind == "sim" else drivers
-        if truth is not None and truth.HasOutputPort(
-                ports.FINGER_IN_OBJECT_TRUE):
-            loggers["finger"] = LogVectorOutput(
-                truth.GetOutputPort(ports.FINGER_IN_OBJECT_TRUE), builder,
-                log_period)
-        loggers["stage"] = LogVectorOutput(controller.GetOutputPort(STAGE),
-                                           builder, log_period)
-    diagram = builder.Build()
-    diagram.set_name(f"{kind}_run")
-    return RunDiagram(kind, diagram, station, controller, drivers, lcm,
-                      connected, loggers)
-
-
-def _publish_run_info(lcm, scenario):
-    from pydrake.common.yaml import yaml_dump_typed
-    lcm.Publish(runlog.RUN_INFO_CHANNEL, runlog.encode_run_info(scenario))
-    lcm.Publish(runlog.RUN_SCENARIO_CHANNEL, runlog.encode_text(
-        yaml_dump_typed(scenario)))
-
-
 #: The program to check for each channel's first message, by config field.
 _DRIVERS = {"iiwa_status_channel": "drake-iiwa-driver",
             "wsg_status_channel": "drake-schunk-driver",
@@ -459,7 +283,7 @@ _DRIVERS = {"iiwa_status_channel": "drake-iiwa-driver",
             "plate_pose_channel": "`vib2move tracker`"}
 
 
-def _startup_timeout(error: RuntimeError, config):
+def startup_error(error: RuntimeError, config):
     """Drake's LcmSubscriberSystem error for no first message within
     ``status_wait_on_start`` as a StatusTimeoutError naming the channel and
     the program to check; other errors unchanged."""
@@ -476,146 +300,21 @@ def _startup_timeout(error: RuntimeError, config):
         ever=False)
 
 
-def _publish_final_stage(run, context):
-    """The stage at the end (the monitor stops the run before the periodic
-    stage message of DONE/FAILED would go out)."""
-    from vib2move_drake.planner import STAGE
-    stage = run.controller.GetOutputPort(STAGE).Eval(
-        run.controller.GetMyContextFromRoot(context))[0]
-    run.lcm.Publish(runlog.STAGE_CHANNEL, messages.encode_drake_signal(
-        [stage], runlog.STAGE_COORDS, int(round(context.get_time() * 1000))))
 
 
-def run_scenario(scenario, *, lcm=None, log_path=None, variation=None,
-                 pi_params=None, planner_params=None,
-                 record_path: bool = False, realtime_rate=None,
-                 devices=None, progress=None) -> RunResult:
-    """Runs one reconfiguration on the station ``scenario.station`` names
-    until the planner is DONE or FAILED.
+def prepare_hardware_station(station, root_context, lcm, config, *,
+                             drivers=None):
+    """Starts the hardware ``station`` (in the root ``root_context``) where
+    the arm is, before Simulator.Initialize: the loopback's simulated
+    ``drivers`` (a Diagram in the same root) first send their status, then
+    the arm's first IIWA_STATUS is awaited (``config.status_wait_on_start``
+    s of wall clock, at least the iiwa status timeout) and the station is
+    seeded with it (:func:`seed_hardware_station`).  Returns q_e, the
+    gripper pose (m, m, rad) of the arm's joints."""
+    if drivers is not None:
+        drivers.ForcedPublish(drivers.GetMyContextFromRoot(root_context))
+    q0 = wait_for_iiwa_status(lcm, config, max(
+        config.status_wait_on_start, config.iiwa_status_timeout))
+    return seed_hardware_station(
+        station, station.GetMyMutableContextFromRoot(root_context), q0)
 
-    The goal is checked first (ValueError naming the condition, before
-    anything moves).  Hardware and loopback: ``log_path`` records the whole
-    LCM bus (LcmLogRecorder; stamped with the simulator's time in loopback,
-    the wall clock on hardware) with the run channels of
-    vib2move_drake.hardware.log; the station is seeded from the arm's
-    first status (wait: ``hardware.status_wait_on_start`` s, at least the
-    iiwa status timeout); hardware runs at real-time rate 1
-    (``realtime_rate`` overrides).  Whatever ends the run -- done, failed,
-    a StatusTimeoutError, any exception, Ctrl-C -- an explicit vibration
-    off is sent and the log closed; exceptions are then re-raised.
-    ``progress(t, stage)`` is called about every 0.5 s of station time.
-    """
-    from pydrake.systems.analysis import Simulator
-    from vib2move_drake.limit_surface import finger_in_object
-    from vib2move_drake.planner import (STAGE, PlannerParams, Stage,
-                                        check_goal)
-    from vib2move_drake.plates import get_plate
-
-    wall = time.perf_counter()
-    _check_station(scenario)
-    if scenario.station == "sim" and log_path:
-        raise ValueError("--log records the LCM bus of a hardware or "
-                         "loopback run; the sim station has none")
-    plate = get_plate(scenario.task.object_id)
-    planner_params = planner_params or PlannerParams.from_scenario(scenario)
-    goal = np.asarray(scenario.task.goal, dtype=float)
-    check_goal(plate, scenario.task.start, goal, planner_params)
-    run = build_run_diagram(
-        scenario, lcm=lcm, variation=variation, pi_params=pi_params,
-        planner_params=planner_params,
-        log_period=planner_params.update_period if record_path else None,
-        devices=devices)
-    diagram, station, controller = run.diagram, run.station, run.controller
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    recorder = None
-    config = scenario.hardware
-    hardware = run.kind == "hardware"
-    if realtime_rate is None:
-        realtime_rate = 1.0 if hardware else 0.0
-    simulator.set_target_realtime_rate(realtime_rate)
-    end = (False, "")
-    started = False
-    try:
-        if run.lcm is not None:
-            if log_path:
-                recorder = runlog.LcmLogRecorder(
-                    run.lcm, log_path, clock=time.time if hardware
-                    else context.get_time)
-            _publish_run_info(run.lcm, scenario)
-            if run.drivers is not None:
-                from vib2move_drake.hardware.loopback import start_drivers
-                start_drivers(run.drivers, context)
-            q0 = wait_for_iiwa_status(run.lcm, config, max(
-                config.status_wait_on_start, config.iiwa_status_timeout))
-            seed_hardware_station(station,
-                                  station.GetMyMutableContextFromRoot(
-                                      context), q0)
-        simulator.set_monitor(stage_monitor(diagram, controller))
-        try:
-            simulator.Initialize()
-        except RuntimeError as error:
-            raise _startup_timeout(error, config) from error
-        started = True
-        stage_port = controller.GetOutputPort(STAGE)
-        horizon = scenario.time_budget + 5.0
-        while context.get_time() < horizon:
-            simulator.AdvanceTo(min(horizon, context.get_time() + 0.5))
-            stage = stage_port.Eval(controller.GetMyContextFromRoot(
-                context))[0]
-            if progress:
-                progress(context.get_time(), int(stage))
-            if stage >= Stage.DONE:   # or FAILED
-                break
-        stage, reason, pulses, stages = planner_outcome(controller, context)
-        end = (stage == Stage.DONE, reason or (
-            "goal reached" if stage == Stage.DONE
-            else f"stopped in stage {stage.name.lower()}"))
-    except KeyboardInterrupt as stop:
-        end = (False, f"interrupted ({str(stop) or 'Ctrl-C'}) at t = "
-                      f"{context.get_time():.2f} s")
-        raise
-    except BaseException as error:
-        end = (False, f"{type(error).__name__}: {error}")
-        raise
-    finally:
-        if run.lcm is not None:
-            now = context.get_time()
-            send_vibration_off(run.lcm, config, now)
-            run.lcm.HandleSubscriptions(0)
-            if started:
-                _publish_final_stage(run, context)
-            run.lcm.Publish(runlog.RUN_END_CHANNEL,
-                            runlog.encode_run_end(*end, now))
-            run.lcm.HandleSubscriptions(0)
-        if recorder is not None:
-            recorder.close()
-
-    truth = run.truth()
-    root = context
-    if truth is not None:
-        q_r = truth.GetOutputPort(ports.FINGER_IN_OBJECT_TRUE).Eval(
-            truth.GetMyContextFromRoot(root))
-        scored_on = "true pose"
-    else:
-        station_context = station.GetMyContextFromRoot(root)
-        q_r = finger_in_object(
-            station.GetOutputPort(ports.GRIPPER_POSE_MEASURED).Eval(
-                station_context),
-            station.GetOutputPort(ports.OBJECT_POSE_MEASURED).Eval(
-                station_context))
-        scored_on = "measured pose"
-    vibrating = controller.GetOutputPort(ports.VIBRATION_COMMAND).Eval(
-        controller.GetMyContextFromRoot(root))[0] > 0.5
-    error_mm, error_deg = goal_errors(q_r, goal)
-    path = (logged_path(run.loggers, root)
-            if record_path and "finger" in run.loggers else None)
-    return RunResult(
-        station=run.kind, success=end[0], reason=end[1],
-        final_error_mm=error_mm, final_error_deg=error_deg,
-        scored_on=scored_on, pulses=pulses, sim_time_s=float(
-            context.get_time()), stages=stages,
-        vibration_off=not vibrating,
-        final_finger_in_object=[float(v) for v in q_r],
-        wall_time_s=time.perf_counter() - wall,
-        log_path=str(log_path) if log_path else None, path=path)

@@ -3,7 +3,7 @@
 Frames (SI):
 
 * W: the iiwa base frame (``iiwa_link_0``), z up.
-* P: the working plane, ``X_WP = (RotX(pi/2), p_WP)`` (DESIGN.md).
+* P: the working plane, ``X_WP = (RotX(pi/2), p_WP)`` (``docs/model.md``).
 * E: the gripper contact centre, midway between the two pads' contact centres.
   E_y points from the fingertips back to the wrist (the approach direction is
   -E_y), E_z is the pads' closing axis (the pad normal, -x of the WSG body),
@@ -30,6 +30,7 @@ from pydrake.solvers import SnoptSolver, IpoptSolver, SolverOptions
 
 from vib2move_drake.robot.config import RobotConfig
 from vib2move_drake.resources import models_dir
+from vib2move_drake.se2 import wrap_angle
 
 #: Joint names of the iiwa, in the order of every 7-vector here.
 IIWA_JOINTS = tuple(f"iiwa_joint_{i}" for i in range(1, 8))
@@ -236,7 +237,7 @@ class ArmKinematics:
         q_found, _, tilt = spatial_to_planar(X_WE_found, self.X_WP)
         position_error = float(np.linalg.norm(
             X_WE_found.translation() - p))
-        angle_error = abs(_wrap(q_found[2] - float(q_e[2])))
+        angle_error = abs(wrap_angle(q_found[2] - float(q_e[2])))
         within = bool(np.all(q_sol >= self.q_lower - 1e-9)
                       and np.all(q_sol <= self.q_upper + 1e-9))
         # The measured errors decide, not the solver's flag (which also asks
@@ -293,7 +294,7 @@ class ArmKinematics:
         X_WE = self.contact_pose(q)
         q_found, _, tilt = spatial_to_planar(X_WE, self.X_WP)
         position_error = float(np.linalg.norm(X_WE.translation() - p_WT))
-        angle_error = abs(_wrap(q_found[2] - float(q_e[2])))
+        angle_error = abs(wrap_angle(q_found[2] - float(q_e[2])))
         if not (position_error < ACCEPT_POSITION and tilt < ACCEPT_ANGLE
                 and angle_error < ACCEPT_ANGLE):
             return None
@@ -344,7 +345,3 @@ def unreachable_message(q_e, config: RobotConfig) -> str:
         "with the pads normal to the plane; the working area is x in "
         f"[{x0 * 1e3:g}, {x1 * 1e3:g}] mm, y in [{y0 * 1e3:g}, {y1 * 1e3:g}] "
         f"mm, theta in [{math.degrees(a0):.1f}, {math.degrees(a1):.1f}] deg")
-
-
-def _wrap(angle):
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi

@@ -20,8 +20,8 @@ import signal
 import sys
 import time
 
-from vib2move_drake.hardware import messages as msg
-from vib2move_drake.hardware.config import RelayConfig
+from vib2move_drake.devices import messages as msg
+from vib2move_drake.devices.config import RelayConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,7 +91,9 @@ class Relay:
                  command_channel: str, status_channel: str,
                  status_url: "str | None" = None, pin_factory=None,
                  clock=time.monotonic, wall=time.time, echo=None):
-        import lcm  # the `lcm` package, not pydrake
+        # Optional packages (the hardware extra), imported on use; `lcm` is
+        # the lcm package, not pydrake's.
+        import lcm
         from gpiozero import OutputDevice
 
         self.config = config.validate()

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from vib2move_drake.hardware.tags import (CameraModel, TagPlacement,
-                                          plane_to_pixels, rot2)
+from vib2move_drake.devices.tags import (CameraModel, TagPlacement,
+                                         plane_to_pixels, rot2)
 
 _BITS = 8          # tag36h11: 6 data bits + 1 black border bit per side
 _QUIET_BITS = 1    # white border drawn around each tag
@@ -21,7 +21,7 @@ def tag_image(tag_id: int, pixels_per_bit: int = 16,
               quiet_bits: int = _QUIET_BITS) -> np.ndarray:
     """The tag (black square with its white quiet zone), uint8, upright:
     image up is the tag frame's +y."""
-    import cv2
+    import cv2  # optional (hardware extra): imported on use
     dictionary = cv2.aruco.getPredefinedDictionary(
         cv2.aruco.DICT_APRILTAG_36h11)
     marker = cv2.aruco.generateImageMarker(dictionary, int(tag_id),
@@ -57,7 +57,7 @@ def render_tags(camera: CameraModel, R_CP, p_CP, placements,
     ``placements``: (TagPlacement, body pose (x, y, theta) in P, face_z m).
     ``plate_outlines``: ((n, 2) corners in P, face_z) drawn light grey.
     """
-    import cv2
+    import cv2  # optional (hardware extra): imported on use
     k = int(supersample)
     K_hi = camera.K.copy()
     K_hi[0, 0] *= k

@@ -87,7 +87,7 @@ def _layout(name, entry) -> TagLayout:
 def load_tag_layouts(path=None) -> dict:
     """{plate id: TagLayout, 'gripper': TagLayout} from models/tags.yaml.
     ValueError if a tag id is used twice."""
-    import yaml
+    import yaml  # optional (hardware extra): imported on use
     path = path or models_dir() / "tags.yaml"
     with open(path) as f:
         data = yaml.safe_load(f)
@@ -141,7 +141,7 @@ class CameraModel:
         """Pixels (n, 2) -> undistorted normalised coordinates (n, 2)."""
         pixels = np.asarray(pixels, dtype=float).reshape(-1, 2)
         if len(self.distortion):
-            import cv2
+            import cv2  # optional (hardware extra): imported on use
             return cv2.undistortPoints(pixels.reshape(-1, 1, 2), self.K,
                                        self.dist).reshape(-1, 2)
         return (pixels - [self.cx, self.cy]) / [self.fx, self.fy]
@@ -150,7 +150,7 @@ class CameraModel:
         """Camera-frame points (n, 3) -> pixels (n, 2)."""
         points_C = np.asarray(points_C, dtype=float).reshape(-1, 3)
         if len(self.distortion):
-            import cv2
+            import cv2  # optional (hardware extra): imported on use
             pixels, _ = cv2.projectPoints(points_C, np.zeros(3), np.zeros(3),
                                           self.K, self.dist)
             return pixels.reshape(-1, 2)
@@ -211,7 +211,7 @@ def _shared_detector(threads: int):
     destructor can crash (segfault seen with pupil-apriltags 1.0.4 when a
     second detector is freed), and one detector serves every tracker."""
     if threads not in _DETECTORS:
-        try:
+        try:  # optional (the hardware extra): imported on use
             from pupil_apriltags import Detector
         except ImportError as error:
             raise ImportError("the tracker needs pupil-apriltags: pip "

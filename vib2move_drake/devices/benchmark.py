@@ -1,6 +1,6 @@
-"""Measured figures of the hardware interfaces, printed (not a test).
+"""Measured figures of the device programs, printed (not a test).
 
-    python -m vib2move_drake.hardware.benchmark [--poses N]
+    python -m vib2move_drake.devices.benchmark [--poses N]
 
 - tracker: plate pose error on synthetic 1280x720 images (tag36h11 drawn by
   OpenCV, Gaussian pixel noise sigma 2 grey levels), camera 0.38 m from the
@@ -19,14 +19,20 @@ import time
 
 import numpy as np
 
+from vib2move_drake.devices import messages as msg
+from vib2move_drake.devices.calibration import (Calibration,
+                                                estimate_camera_to_plane,
+                                                rotation_angle_between)
+from vib2move_drake.devices.config import RelayConfig
+from vib2move_drake.devices.relay import Relay
+from vib2move_drake.devices.synthetic import (look_at, render_tags,
+                                              tag_placements)
+from vib2move_drake.devices.tags import (CameraModel, TagDetector,
+                                         load_tag_layouts, plate_layout)
+from vib2move_drake.devices.tracker import PlateTracker
+
 
 def _tracker(n_poses: int, rng):
-    from vib2move_drake.hardware.calibration import Calibration
-    from vib2move_drake.hardware.synthetic import (look_at, render_tags,
-                                                   tag_placements)
-    from vib2move_drake.hardware.tags import CameraModel, plate_layout
-    from vib2move_drake.hardware.tracker import PlateTracker
-
     camera = CameraModel(920.0, 920.0, 639.5, 359.5, 1280, 720)
     R, p = look_at([0.06, 0.05, 0.38], [0.0, 0.0, 0.0])
     for plate_id, only in ((1, None), (6, None), (1, "one tag")):
@@ -58,14 +64,6 @@ def _tracker(n_poses: int, rng):
 
 
 def _calibration():
-    from vib2move_drake.hardware.calibration import (
-        estimate_camera_to_plane, rotation_angle_between)
-    from vib2move_drake.hardware.synthetic import (look_at, render_tags,
-                                                   tag_placements)
-    from vib2move_drake.hardware.tags import (CameraModel, TagDetector,
-                                              load_tag_layouts, plate_layout)
-    from vib2move_drake.hardware.tracker import PlateTracker
-
     camera = CameraModel(920.0, 920.0, 639.5, 359.5, 1280, 720)
     R, p = look_at([0.11, 0.04, 0.37], [0.0, 0.01, 0.0])
     gripper = load_tag_layouts()["gripper"]
@@ -101,11 +99,8 @@ def _calibration():
 
 
 def _relay(trials: int = 5):
+    # gpiozero is optional (the hardware extra): imported on use.
     from gpiozero.pins.mock import MockFactory
-
-    from vib2move_drake.hardware import messages as msg
-    from vib2move_drake.hardware.config import RelayConfig
-    from vib2move_drake.hardware.relay import Relay
 
     config = RelayConfig(heartbeat_timeout=0.25, max_on_time=1.0)
     delays, limits = [], []

@@ -1,4 +1,4 @@
-"""Our own channels on the wire, without Drake (the Pi has no Drake).
+"""Our own LCM channels on the wire, pure Python (the Pi has no Drake).
 
 The vibration channels carry Drake's ``lcmt_drake_signal`` and the plate pose
 Drake's ``lcmt_planar_manipuland_status``; the two encoders below write the
@@ -32,6 +32,12 @@ def _fingerprint(base_hash: int) -> bytes:
 
 _SIGNAL_FP = _fingerprint(_SIGNAL_HASH)
 _PLANAR_FP = _fingerprint(_PLANAR_HASH)
+
+# Default names of our own channels: HardwareConfig's defaults and those of
+# the relay's and the tracker's command lines.
+VIBRATION_COMMAND_CHANNEL = "VIB2MOVE_VIBRATION_COMMAND"
+VIBRATION_STATUS_CHANNEL = "VIB2MOVE_VIBRATION_STATUS"
+PLATE_POSE_CHANNEL = "VIB2MOVE_PLATE_POSE"
 
 VIBRATION_COMMAND_COORDS = ("on", "seq")
 VIBRATION_STATUS_COORDS = ("on", "seq", "reason", "on_time", "command_age")

@@ -15,10 +15,10 @@ import math
 
 import numpy as np
 
-from vib2move_drake.hardware import messages
-from vib2move_drake.hardware.calibration import Calibration
-from vib2move_drake.hardware.tags import (TagDetector, TagLayout,
-                                          fit_planar_pose, pixels_to_plane)
+from vib2move_drake.devices import messages
+from vib2move_drake.devices.calibration import Calibration
+from vib2move_drake.devices.tags import (TagDetector, TagLayout,
+                                         fit_planar_pose, pixels_to_plane)
 
 
 @dataclasses.dataclass(frozen=True)

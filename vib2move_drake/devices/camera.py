@@ -1,6 +1,7 @@
 """Camera frame sources for the tracker: RealSense, OpenCV device, a folder
 of images, a video file.  Each yields ``Frame``s (grayscale uint8 and the
-wall-clock time of capture, s); hardware packages are imported on use."""
+wall-clock time of capture, s); the camera packages (cv2, pyrealsense2)
+are optional and imported on use."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vib2move_drake.hardware.tags import CameraModel
+from vib2move_drake.devices.tags import CameraModel
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
@@ -23,7 +24,7 @@ class Frame:
 
 
 def _gray(image) -> np.ndarray:
-    import cv2
+    import cv2  # optional (hardware extra): imported on use
     if image.ndim == 3:
         return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
     return image
@@ -42,7 +43,7 @@ class ImageFolderSource:
         self._clock = clock
 
     def __iter__(self):
-        import cv2
+        import cv2  # optional (hardware extra): imported on use
         for path in self.paths:
             start = self._clock()
             image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
@@ -60,7 +61,7 @@ class OpenCvSource:
     """A video file or a camera device (``index``) through cv2.VideoCapture."""
 
     def __init__(self, target, width=None, height=None, fps=None):
-        import cv2
+        import cv2  # optional (hardware extra): imported on use
         self._capture = cv2.VideoCapture(target)
         if not self._capture.isOpened():
             raise ValueError(f"OpenCV cannot open camera/video {target!r}")
@@ -88,7 +89,7 @@ class RealSenseSource:
     """Colour frames of an Intel RealSense (D415) through pyrealsense2."""
 
     def __init__(self, width=1280, height=720, fps=30):
-        try:
+        try:  # optional (the realsense extra): imported on use
             import pyrealsense2 as rs
         except ImportError as error:
             raise ImportError("the RealSense source needs pyrealsense2: pip "

@@ -16,8 +16,8 @@ import math
 
 import numpy as np
 
-from vib2move_drake.hardware.tags import (CameraModel, TagLayout,
-                                          plane_to_pixels, planar_to_plane)
+from vib2move_drake.devices.tags import (CameraModel, TagLayout,
+                                         plane_to_pixels, planar_to_plane)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,7 +47,7 @@ def estimate_camera_to_plane(camera: CameraModel, layout: TagLayout, views,
     ``min_views`` views show one, or if the views do not span the plane
     (all gripper poses within 10 mm of each other).
     """
-    import cv2
+    import cv2  # optional (hardware extra): imported on use
     known = layout.by_id()
     object_pts, image_pts, positions = [], [], []
     for q_e, detections in views:
@@ -91,7 +91,7 @@ def rotation_angle_between(R_a, R_b) -> float:
 
 def save_calibration(path, calibration: Calibration):
     """Writes the calibration as YAML (m, px)."""
-    import yaml
+    import yaml  # optional (hardware extra): imported on use
     c = calibration.camera
     data = {
         "camera": {"fx": c.fx, "fy": c.fy, "cx": c.cx, "cy": c.cy,
@@ -113,7 +113,7 @@ def save_calibration(path, calibration: Calibration):
 def load_calibration(path) -> Calibration:
     """Reads a calibration written by ``save_calibration``; ValueError if
     R_CP is not a rotation."""
-    import yaml
+    import yaml  # optional (hardware extra): imported on use
     with open(path) as f:
         data = yaml.safe_load(f)
     try:

@@ -1,0 +1,236 @@
+"""What ``vib2move sim`` and ``vib2move run`` share: their options, the one
+run path (vib2move_drake.run.run_reconfiguration), the outputs and the exit
+status.
+
+Exit status: 0 goal reached, 1 the planner failed, 2 bad input (nothing
+moved), 3 the run was stopped by an error (a silent status channel, a
+refused command, another error), 130 Ctrl-C / SIGTERM.  Every stop leaves
+the vibration off and writes the log and HTML recorded so far.
+
+Drake is imported inside :func:`run_command` only: the ``vib2move`` parser
+imports every subcommand module, and ``vib2move relay`` runs on a Raspberry
+Pi without Drake.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+from vib2move_drake.cli.parsing import (add_task_arguments, finite_float,
+                                        scenario_with_task)
+
+#: Exit status when the run was stopped by an error (not the planner).
+EXIT_STOPPED = 3
+#: Exit status after Ctrl-C or SIGTERM.
+EXIT_INTERRUPTED = 130
+#: Where LCM stations write their log unless --log says otherwise.
+DEFAULT_OUT_DIR = "out"
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that the run stops the same way."""
+
+
+def add_run_arguments(parser, *, default_scenario: str | None):
+    """The options of a run: scenario, overlay, task, outputs."""
+    parser.add_argument(
+        "--scenario", metavar="NAME|FILE.yaml", default=default_scenario,
+        required=default_scenario is None,
+        help="a bundled scenario (sim, sim_physics, loopback, hardware) or "
+             "a YAML file; its `station` picks the station" + (
+                 f" (default {default_scenario})" if default_scenario
+                 else ""))
+    parser.add_argument(
+        "--scenario-text", metavar="YAML", default=None,
+        help="YAML applied on top of the scenario, e.g. "
+             "'{seed: 3, planner: {r_error: 0.004}}'; a station's fields "
+             "need its tag: '{station: !LoopbackStation {devices: [iiwa]}}'")
+    add_task_arguments(parser, object_required=default_scenario is None)
+    parser.add_argument("--json", action="store_true",
+                        help="print the result as JSON")
+    parser.add_argument("--meshcat", action="store_true",
+                        help="show the run live in Drake's Meshcat "
+                             "(localhost; the URL is printed), at real time")
+    parser.add_argument("--realtime-rate", type=finite_float, default=None,
+                        metavar="R",
+                        help="simulated seconds per wall second (default 1 "
+                             "with --meshcat, else the scenario's "
+                             "simulator.target_realtime_rate; hardware: 1)")
+    parser.add_argument("--html", metavar="OUT.html", default=None,
+                        help="record the drawing and write it as a "
+                             "standalone HTML file that plays it offline")
+    parser.add_argument("--log", metavar="RUN.npz|RUN.lcmlog", default=None,
+                        help="the run's log: .npz (every signal of a "
+                             "simulated-station run) or .lcmlog (the LCM "
+                             "bus of a loopback or hardware run; default "
+                             "out/vib2move-run-<date>-<time>.lcmlog); "
+                             "`vib2move replay` shows either")
+    parser.add_argument("--dump-scenario", action="store_true",
+                        help="print the whole scenario (every field, as "
+                             "YAML) and exit without running")
+
+
+def check_output(option: str, path: str, suffix: str):
+    """ValueError naming ``option`` unless ``path`` ends in ``suffix`` and
+    can be written (not a directory, its folder exists and is writable)."""
+    target = Path(path)
+    if target.suffix != suffix:
+        raise ValueError(f"{option} {path!r} must end in {suffix}")
+    if target.is_dir():
+        raise ValueError(f"{option} {path!r} is a directory; give a file")
+    folder = target.parent
+    if not folder.is_dir():
+        raise ValueError(f"{option} {path!r}: folder {str(folder)!r} does "
+                         f"not exist")
+    if not os.access(folder, os.W_OK) or (
+            target.exists() and not os.access(target, os.W_OK)):
+        raise ValueError(f"{option} {path!r}: not writable")
+
+
+def _log_path(args, lcm_station: bool):
+    """The log file the run writes (checked), or None."""
+    if lcm_station:
+        path = args.log
+        if path is None:
+            Path(DEFAULT_OUT_DIR).mkdir(exist_ok=True)
+            path = str(Path(DEFAULT_OUT_DIR) / time.strftime(
+                "vib2move-run-%Y%m%d-%H%M%S.lcmlog"))
+        check_output("--log", path, ".lcmlog")
+        return path
+    if args.log is not None:
+        if Path(args.log).suffix == ".lcmlog":
+            raise ValueError(f"--log {args.log!r}: an .lcmlog records the "
+                             f"LCM bus of a loopback or hardware run; the "
+                             f"sim station has none (give a .npz)")
+        check_output("--log", args.log, ".npz")
+    return args.log
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated("SIGTERM")
+
+
+def run_command(args, adjust=None) -> int:
+    """Loads the scenario of ``args`` (``adjust(scenario)`` may change it),
+    checks every input and output path, runs it and prints the outcome;
+    returns the exit status."""
+    from vib2move_drake.hardware.lcm_systems import StatusTimeoutError
+    from vib2move_drake.planner import Stage
+    from vib2move_drake.run import run_reconfiguration
+    from vib2move_drake.scenario import dump_scenario, validate
+
+    scenario = scenario_with_task(args)
+    if adjust is not None:
+        adjust(scenario)
+    validate(scenario)
+    if args.dump_scenario:
+        print(dump_scenario(scenario), end="")
+        return 0
+    if args.realtime_rate is not None and args.realtime_rate < 0:
+        raise ValueError(f"--realtime-rate = {args.realtime_rate:g}; "
+                         "accepted range is [0, inf) (0: as fast as "
+                         "possible)")
+    if args.html is not None:
+        check_output("--html", args.html, ".html")
+    kind = scenario.station_kind
+    log_path = _log_path(args, kind != "sim")
+    out = sys.stderr if args.json else sys.stdout   # keep the JSON clean
+    meshcat = None
+    if args.meshcat:
+        from pydrake.geometry import Meshcat
+        meshcat = Meshcat()
+        print(f"Meshcat: {meshcat.web_url()}  (open it in a browser)",
+              file=out, flush=True)
+    where = ("simulating" if kind == "sim" else
+             f"station {kind}, LCM {scenario.hardware.lcm_url}")
+    print(f"{where}; Ctrl-C stops the run, vibration off, and keeps the "
+          f"log/HTML recorded so far" + (f" ({log_path})" if log_path
+                                         else ""), file=out, flush=True)
+    last = {"stage": None}
+
+    def progress(t, stage):
+        if stage != last["stage"] and not args.json:
+            last["stage"] = stage
+            name = (Stage(stage).name.lower() if stage in set(
+                Stage.__members__.values()) else str(stage))
+            print(f"t = {t:6.2f} s  stage {name}", flush=True)
+
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        result = run_reconfiguration(
+            scenario, log_path=log_path, meshcat=meshcat,
+            html_path=args.html, realtime_rate=args.realtime_rate,
+            progress=progress if kind != "sim" else None)
+    except KeyboardInterrupt as stop:
+        what = "SIGTERM" if isinstance(stop, Terminated) else "Ctrl-C"
+        _stopped(args, f"interrupted ({what})", log_path, interrupted=True)
+        return EXIT_INTERRUPTED
+    except StatusTimeoutError as error:
+        _stopped(args, str(error), log_path)
+        return EXIT_STOPPED
+    except RuntimeError as error:
+        _stopped(args, f"{type(error).__name__}: {error}", log_path)
+        return EXIT_STOPPED
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    if args.json:
+        print(json.dumps(result.summary()))
+    else:
+        print_outcome(result)
+    report_files(args, log_path)
+    if args.meshcat:
+        keep_meshcat_open()
+    return 0 if result.success else 1
+
+
+def print_outcome(result):
+    """The summary lines of a run: outcome and reason, final error (mm,
+    degrees) of the pose it is scored on, pulses and timing, stages."""
+    print(f"{'success' if result.success else 'FAILED'}: {result.reason}")
+    print(f"final error ({result.scored_on} vs goal): "
+          f"{result.final_error_mm:.2f} mm, {result.final_error_deg:.2f} deg")
+    print(f"pulses {result.pulses}, simulated time {result.sim_time_s:.2f} "
+          f"s, wall {result.wall_time_s:.2f} s")
+    print("stages: " + ", ".join(
+        f"{s['stage']} at {s['t_s']:.2f} s" for s in result.stages))
+
+
+def _stopped(args, reason: str, log_path, interrupted: bool = False):
+    """Prints why the run stopped (vibration off was sent, log closed)."""
+    if args.json:
+        print(json.dumps({"success": False, "stopped": True,
+                          "reason": reason, "log": log_path}))
+    elif interrupted:
+        print(f"{reason}: vibration off", file=sys.stderr)
+    else:
+        print(f"STOPPED: {reason}", file=sys.stderr)
+        print("vibration off sent" + (f"; log: {log_path}" if log_path
+                                      else ""), file=sys.stderr)
+    report_files(args, log_path)
+
+
+def report_files(args, log_path):
+    """Prints where the log and HTML file are, with their sizes."""
+    out = sys.stderr if args.json else sys.stdout
+    if log_path is not None and Path(log_path).is_file():
+        print(f"log: {log_path} ({Path(log_path).stat().st_size / 1e3:.0f} "
+              f"kB); replay it with: vib2move replay {log_path}", file=out)
+    if args.html is not None and Path(args.html).is_file():
+        size = Path(args.html).stat().st_size
+        print(f"HTML replay: {args.html} ({size / 1e6:.2f} MB), open it in "
+              "a browser (works offline)", file=out)
+
+
+def keep_meshcat_open():
+    """In a terminal, keeps the Meshcat server (and so the browser's view)
+    up until Enter is pressed; returns at once otherwise."""
+    if sys.stdin is not None and sys.stdin.isatty():
+        try:
+            input("press Enter to close Meshcat ")
+        except (EOFError, KeyboardInterrupt):
+            pass
