@@ -1,4 +1,4 @@
-"""Figures of the robot part (issue 4): IK time per pose, the robot's cost per
+"""Figures of the robot part: IK time per pose, the robot's cost per
 control step, and the size of an HTML recording.
 
 Run:  .venv/bin/python examples/benchmark_robot.py

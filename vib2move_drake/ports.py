@@ -1,7 +1,7 @@
 """The station contract: port names every station exports, simulated or real.
 
 The controller diagram is connected to a station by these names only
-(DESIGN.md, "Systems and the station contract").  Units: m, rad, s; poses are
+(docs/architecture.md, "The station contract").  Units: m, rad, s; poses are
 planar (x, y, theta) in the working plane P.
 """
 

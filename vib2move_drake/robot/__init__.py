@@ -1,2 +1,2 @@
 """The robot in the loop: iiwa 14 + WSG-50 models, planar-pose kinematics,
-the robot scene and its Meshcat view (issue 4)."""
+the robot scene and its Meshcat view."""
