@@ -25,22 +25,57 @@ import time
 import numpy as np
 
 from vib2move_drake import bench
+from vib2move_drake.physics import PhysicsPlantParams
 from vib2move_drake.resources import systems_dir
 from vib2move_drake.scenario import load_scenario
+from vib2move_drake.sim_station import LimitSurfacePlate
 
 
 def variants(scenario_file, time_budget, robot):
     """The three scenarios {name: Scenario} compared."""
     physics = load_scenario(scenario_file)
-    physics.time_budget = time_budget
+    physics.planner.time_budget = time_budget
     physics.robot.enabled = robot
-    physics.plate.model = "physics"
+    if not isinstance(physics.station.plate, PhysicsPlantParams):
+        physics.station.plate = PhysicsPlantParams()
     perturbed = copy.deepcopy(physics)
-    perturbed.plate.model = "limit_surface"
-    perturbed.variation.enabled = True
+    perturbed.station.plate = LimitSurfacePlate(
+        slide_speed=physics.planner.slide_speed_estimate)
     ideal = copy.deepcopy(perturbed)
-    ideal.variation.enabled = False
+    ideal.station.plate.variation.enabled = False
     return {"physics": physics, "LS": perturbed, "LS ideal": ideal}
+
+
+def memory(episodes, recycle, physics_episodes=4):
+    """Resident memory (MB) of the process running the episodes: in one
+    process, and through the bench with its child recycled."""
+    import psutil
+    process = psutil.Process()
+    for name, count in (("sim", episodes), ("sim_physics",
+                                            physics_episodes)):
+        if not count:
+            continue
+        scenario = load_scenario(name)
+        scenario.robot.enabled = False
+        if name == "sim_physics":
+            scenario.planner.time_budget = 3.0
+        trials = bench.make_trials(scenario, count, 0, [1])
+        text = bench.scenario_text(scenario)
+        start = process.memory_info().rss / 1e6
+        rss = []
+        for trial in trials:
+            bench.trial_row(text, trial)
+            rss.append(process.memory_info().rss / 1e6)
+        per = (rss[-1] - rss[0]) / max(1, len(rss) - 1)
+        print(f"{name}: {count} episodes in one process: RSS {start:.0f} "
+              f"MB before, {rss[0]:.0f} after the first, {rss[-1]:.0f} MB "
+              f"after the last: {per:.2f} MB per episode")
+        with bench.Engine(workers=1) as engine:
+            rows = bench.run_trials(scenario, trials, engine=engine,
+                                    recycle=recycle, progress=False)
+        print(f"{name}: the same through the bench, child recycled every "
+              f"{recycle} trials: RSS of the child after each trial "
+              + " ".join(f"{r['rss_mb']:.0f}" for r in rows) + " MB")
 
 
 def main():
@@ -53,27 +88,44 @@ def main():
     parser.add_argument("--time-budget", type=float, default=30.0,
                         help="simulated s per run before it fails "
                              "(default 30)")
-    parser.add_argument("--processes", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=2,
+                        help="local Dask workers (default 2)")
+    parser.add_argument("--scheduler", default=None,
+                        help="tcp://HOST:PORT of a Dask scheduler")
+    parser.add_argument("--memory", type=int, default=0, metavar="N",
+                        help="measure the memory over N episodes instead")
+    parser.add_argument("--memory-physics", type=int, default=4,
+                        metavar="N", help="with --memory: physics episodes "
+                        "(3 s each; default 4)")
+    parser.add_argument("--recycle", type=int,
+                        default=bench.DEFAULT_RECYCLE,
+                        help="with --memory: trials per child process")
     parser.add_argument("--robot", action="store_true",
                         help="the iiwa in the loop (robot.enabled)")
     parser.add_argument("--scenario",
                         default=str(systems_dir() / "sim_physics.yaml"))
     args = parser.parse_args()
+    if args.memory:
+        memory(args.memory, args.recycle, args.memory_physics)
+        return
     plate_ids = [int(v) for v in args.plates.split(",")]
     scenarios = variants(args.scenario, args.time_budget, args.robot)
     trials = bench.make_trials(scenarios["physics"], args.goals, args.seed,
                                plate_ids)
     rows, wall = {}, {}
-    for name, scenario in scenarios.items():
-        start = time.perf_counter()
-        rows[name] = bench.run_trials(scenario, trials,
-                                      processes=args.processes,
-                                      progress=name == "physics")
-        wall[name] = time.perf_counter() - start
+    engine = bench.Engine(workers=None if args.scheduler else args.workers,
+                          scheduler=args.scheduler)
+    with engine:
+        for name, scenario in scenarios.items():
+            start = time.perf_counter()
+            rows[name] = bench.run_trials(scenario, trials, engine=engine,
+                                          progress=name == "physics")
+            wall[name] = time.perf_counter() - start
     print(f"\nClosed loop, {len(trials)} runs ({args.goals} goal(s) per "
           f"plate, seed {args.seed}, time budget {args.time_budget:g} s, "
           f"planner slide speed "
-          f"{scenarios['physics'].plate.slide_speed * 1e3:.1f} mm/s, "
+          f"{scenarios['physics'].planner.slide_speed_estimate * 1e3:.1f} "
+          f"mm/s, "
           f"{'iiwa in the loop' if args.robot else 'planar gripper'})")
     print("final error of the true pose vs the goal: mm / deg, "
           "* = failed")
@@ -101,13 +153,13 @@ def main():
               zip(trials, rows["physics"]) if not r["success"]]
     for plate_id, reason in failed:
         print(f"  physics, plate {plate_id} failed: {reason}")
-    sim = sum(r["sim_time_s"] for r in rows["physics"])
-    spent = sum(r["wall_time_s"] for r in rows["physics"])
-    print(f"physics plant cost: {sim:.1f} simulated s in {spent:.0f} wall s "
-          f"of the worker processes = {sim / spent:.3f} simulated s per "
-          f"wall s per process (time step "
-          f"{scenarios['physics'].plate.physics.time_step * 1e3:g} ms); "
-          f"{args.processes} processes")
+    spent = bench.cost(rows["physics"])
+    plant = scenarios["physics"].station.plate
+    print(f"physics plant cost: {spent['sim_time_s']:.1f} simulated s in "
+          f"{spent['cpu_time_s']:.0f} CPU s of the workers = "
+          f"{spent['sim_per_cpu']:.3f} simulated s per CPU s (time step "
+          f"{plant.time_step * 1e3:g} ms, pad mesh "
+          f"{plant.pad_resolution * 1e3:g} mm); {engine.describe()}")
     print(f"paper (Table II average, hardware): "
           f"{bench.PAPER_TABLE_II['rmse_position_mm']} mm, "
           f"{bench.PAPER_TABLE_II['rmse_orientation_deg']} deg")

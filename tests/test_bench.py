@@ -34,7 +34,8 @@ def test_sampled_goals_are_the_papers_and_reproducible():
 
 def test_tiny_bench_writes_table_csv_json_and_figures(tmp_path):
     scenario = load_scenario()
-    result = bench.run_bench(scenario, trials=2, seed=0, processes=1,
+    result = bench.run_bench(scenario, trials=2, seed=0,
+                             engine=bench.Engine(workers=0),
                              progress=False, out_dir=tmp_path,
                              plate_ids=[2])
     table = result["table"]
@@ -78,7 +79,8 @@ def test_sim_command_prints_json_and_exit_status(capsys):
                    "3", "--json"])
     out = json.loads(capsys.readouterr().out)
     # sim and run print one result type (vib2move_drake.run.RunResult).
-    assert set(out) == {"success", "final_error_mm", "final_error_deg",
+    # (RunResult gains fields: these at least.)
+    assert set(out) >= {"success", "final_error_mm", "final_error_deg",
                         "pulses", "sim_time_s", "stages", "reason",
                         "station", "scored_on", "log"}
     assert (out["station"], out["scored_on"], out["log"]) == (
@@ -100,3 +102,89 @@ def test_bench_command_prints_the_model_table(capsys):
     assert main(["bench", "--model", "--trials", "20", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["pulses"] == 20 and out["paper"] == bench.PAPER_TABLE_I
+
+
+def test_rows_stream_out_and_resume_runs_only_the_missing_trials(tmp_path):
+    scenario = load_scenario()
+    scenario.robot.enabled = False
+    kwargs = dict(trials=2, seed=5, progress=False, plate_ids=[3])
+    first = bench.run_bench(scenario, out_dir=tmp_path, **kwargs)
+    lines = (tmp_path / "trials.jsonl").read_text().splitlines()
+    assert len(lines) == 2 and first["ran"] == 2
+    # Interrupted during the second trial's line: half a line is left.
+    (tmp_path / "trials.jsonl").write_text(lines[0] + "\n" + lines[1][:40])
+    with pytest.raises(ValueError, match="--resume finishes that bench"):
+        bench.run_bench(scenario, out_dir=tmp_path, **kwargs)
+    again = bench.run_bench(scenario, out_dir=tmp_path, resume=True,
+                            **kwargs)
+    assert again["ran"] == 1
+    assert bench.comparable(again["trials"]) == bench.comparable(
+        first["trials"])
+    assert len((tmp_path / "trials.jsonl").read_text().splitlines()) == 2
+    with open(tmp_path / "trials.csv") as f:
+        assert len(list(csv.DictReader(f))) == 2
+    # Nothing left to run; another scenario is refused.
+    assert bench.run_bench(scenario, out_dir=tmp_path, resume=True,
+                           **kwargs)["ran"] == 0
+    scenario.planner.r_error = 0.004
+    with pytest.raises(ValueError, match="another scenario"):
+        bench.run_bench(scenario, out_dir=tmp_path, resume=True, **kwargs)
+
+
+def test_rows_carry_every_run_result_field_and_the_cost():
+    scenario = load_scenario()
+    scenario.robot.enabled = False
+    (trial,) = bench.make_trials(scenario, 1, seed=0, plate_ids=[1])
+    row = bench.trial_row(bench.scenario_text(scenario), trial)
+    assert {"success", "final_error_mm", "final_error_deg", "pulses",
+            "sim_time_s", "stages", "reason", "station", "scored_on",
+            "wall_time_s", "cpu_time_s"} <= set(row)
+    json.dumps(row)     # a worker sends it back as JSON
+    assert bench.expected_wall_time([{"cpu_time_s": c} for c in
+                                     (4, 3, 2, 1)], 2) == 5
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--plates", ""], "--plates = ''; accepted are plate ids [1, 2, 3, 4, "
+                       "5, 6]"),
+    (["--plates", "7"], "--plates: plate 7 is out of range; accepted plate "
+                        "ids are [1, 2, 3, 4, 5, 6]"),
+    (["--trials", "0"], "--trials = 0 is out of range; accepted range is "
+                        "[1, 100000]"),
+    (["--workers", "-1"], "--workers = -1 is out of range; accepted range "
+                          "is [0, 1024]"),
+    (["--recycle", "-2"], "--recycle = -2 is out of range"),
+    (["--seed", "-1"], "--seed = -1 is out of range"),
+    (["--identify", "-1"], "--identify = -1 is out of range"),
+    (["--scheduler", "localhost"], "--scheduler = 'localhost'; accepted "
+                                   "form is tcp://HOST:PORT"),
+    (["--resume"], "--resume needs --out DIR"),
+    (["--identify", "2"], "--identify fits the model to the physics plant"),
+])
+def test_bench_command_refuses_bad_options_in_one_line(capsys, argv,
+                                                       message):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["bench", "--workers", "0", *argv] if "--workers" not in argv
+             else ["bench", *argv])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1
+    assert err.startswith("vib2move bench: error: " + message)
+
+
+def test_a_planner_changed_per_plate_runs_goals_both_planners_accept():
+    scenario = load_scenario()
+    changes = {2: {"c": 1.0, "slide_speed_estimate": 0.01}}
+    texts = bench.plate_scenarios(scenario, changes, [1, 2])
+    assert load_scenario(data=texts[1]).planner.model.c == 0.6
+    changed = load_scenario(data=texts[2]).planner
+    assert (changed.model.c, changed.slide_speed_estimate) == (1.0, 0.01)
+    trials = bench.make_trials(scenario, 6, seed=1, plate_ids=[1, 2],
+                               goal_planners=changes)
+    plain = bench.make_trials(scenario, 6, seed=1, plate_ids=[1, 2])
+    assert [t.goal for t in trials[:6]] == [t.goal for t in plain[:6]]
+    assert [t.goal for t in trials[6:]] != [t.goal for t in plain[6:]]
+    for t in trials[6:]:
+        for params in (scenario.planner, changed):
+            check_goal(get_plate(2), np.array(t.start), np.array(t.goal),
+                       params)

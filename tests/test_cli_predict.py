@@ -89,3 +89,60 @@ def test_bad_input_gives_a_clear_error_and_exit_2(args, message):
     assert result.returncode == 2
     assert message in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def _plot(tmp_path, finger, angle_deg, steps, step_mm=1.0):
+    from vib2move_drake.plates import get_plate
+    from vib2move_drake.plotting import plot_predicted_path
+    params = LimitSurfaceParams()
+    plate = get_plate(1)
+
+    def off_plate(batch):
+        return plate.pad_margin(batch, params.pad_radius) < 0
+
+    path = ls.predict_path(np.array(finger), math.radians(angle_deg), params,
+                           step_mm * 1e-3, steps, stop=off_plate)
+    return path, plot_predicted_path(path, math.radians(angle_deg), params,
+                                     plate, tmp_path / "fig5.png",
+                                     step_mm=step_mm)
+
+
+def test_plot_where_the_pad_leaves_the_plate(tmp_path):
+    # The pad leaves the plate at step 6 of 30 (as above): the outlines and
+    # labels stop there, none piles up on the resting pose, and the caption
+    # says how many steps were made.
+    path, drawn = _plot(tmp_path, [0.0, 0.0545, 0.0], 0.0, 30)
+    labels = drawn["labels"]
+    assert labels[0] == 0 and labels[-1] == 6 and max(labels) == 6
+    centres = {i: path[i, :2] * 1e3 for i in labels}
+    assert all(np.hypot(*(centres[a] - centres[b])) >= 4.0
+               for a in labels for b in labels if a < b)
+    assert drawn["caption"] == ("the pad left the plate at step 6 of 30: 6 "
+                                "steps of 1 mm made, the path stops there")
+    # Straight down under gravity: translation only.
+    assert drawn["legend"] == ["pad", "translation"]
+
+
+def test_plot_legend_lists_only_the_phases_present(tmp_path):
+    _, turning = _plot(tmp_path, [-0.02, -0.025, 0.0], 25.0, 40)
+    assert turning["legend"] == ["pad", "near rotation"]
+    assert turning["caption"] == ("40 steps of 1 mm; the pad stays on the "
+                                  "plate")
+    assert len(turning["labels"]) == 6          # far enough apart
+
+
+def test_step_labels_keep_the_ends_and_drop_crowded_ones():
+    from vib2move_drake.plotting import step_labels
+    points = np.array([[0, 0], [1, 0], [2, 0], [10, 0], [10.5, 0]])
+    assert step_labels(points, [0, 3, 6, 9, 12]) == [0, 12]
+    assert step_labels(points, [0, 3, 6, 9, 12], gap_mm=0.4) == [0, 3, 6, 9,
+                                                                  12]
+    assert step_labels(points[:1], [5]) == [5]
+
+
+def test_predict_text_counts_the_steps_made(capsys):
+    main(["predict", "--finger", "0,54.5,0", "--gripper-angle", "0",
+          "--steps", "30"])
+    out = capsys.readouterr().out
+    assert "after 6 steps of 1 mm" in out
+    assert "the pad leaves the plate at step 6" in out

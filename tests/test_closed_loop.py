@@ -68,6 +68,10 @@ def test_pi_beats_no_integral_with_the_pressure_centre_2mm_off():
     # The true pressure centre 2 mm off the pad centre the planner assumes.
     variation = PlateVariation(pressure_centre_offset=[0.002, 0.0])
     scenario = _scenario((0.0, -0.04, 0.0), (0.01, 0.03, 0.3))
+    # The camera's white noise only: the comparison is of the PI, not of
+    # the camera's correlated error.
+    scenario.station.camera.bias_position = 0.0
+    scenario.station.camera.bias_angle = 0.0
     with_integral = run_reconfiguration(scenario, variation=variation,
                                         record_path=True)
     scenario.controller.ki = [0.0, 0.0, 0.0]      # proportional only
@@ -79,7 +83,9 @@ def test_pi_beats_no_integral_with_the_pressure_centre_2mm_off():
         rows = result.path[result.path[:, 4] >= Stage.ORIENTATION]
         return abs(math.degrees(rows[0, 3] - scenario.task.start[2]))
 
-    assert with_integral.success, with_integral.reason
+    # (finished all stages: ``success`` now also asks for the goal's
+    # tolerances, which the finger misses here by a few mm)
+    assert with_integral.all_stages_finished, with_integral.reason
     assert with_integral.final_error_deg < 3.0
     # Without the integral the plate turns more while it slides (the offset
     # pressure centre), stage 3 has more to turn back, and the finger ends
@@ -181,3 +187,78 @@ def test_sensor_delivers_noisy_poses_late_at_its_rate():
     assert np.std(errors[:, 0]) == pytest.approx(sensor.position_noise,
                                                  rel=0.35)
     assert np.std(errors[:, 2]) == pytest.approx(sensor.angle_noise, rel=0.35)
+
+
+def test_success_means_the_goal_was_met_not_only_all_stages_finished(
+        monkeypatch, capsys):
+    """A run that finished stage 3 with the finger outside r_error of the
+    goal point is not a success (exit 1); ``all_stages_finished`` says it
+    finished.  Scored on the true pose, with the planner's tolerances."""
+    from vib2move_drake import run as run_module
+    from vib2move_drake.cli import main
+    from vib2move_drake.run import goal_met
+    scenario = _scenario((0.0, -0.04, 0.0), (0.01, 0.03, 0.3))
+    r_error_mm = scenario.planner.r_error * 1e3
+    tolerance_deg = math.degrees(scenario.planner.angle_tolerance)
+    assert goal_met(scenario, r_error_mm, tolerance_deg)
+    assert not goal_met(scenario, r_error_mm + 0.1, 0.0)
+    assert not goal_met(scenario, 0.0, tolerance_deg + 0.1)
+    # The pressure centre 2 mm off and no integral: the finger ends far
+    # from the goal point although every stage finished.
+    variation = PlateVariation(pressure_centre_offset=[0.002, 0.0])
+    scenario.controller.ki = [0.0, 0.0, 0.0]
+    result = run_reconfiguration(scenario, variation=variation)
+    assert result.all_stages_finished, result.reason
+    assert result.final_error_mm > r_error_mm
+    assert not result.success
+    assert "not met" in result.reason
+    summary = result.summary()
+    assert summary["success"] is False
+    assert summary["all_stages_finished"] is True
+    # The CLI's exit status follows success.
+    monkeypatch.setattr(run_module, "run_reconfiguration",
+                        lambda *a, **k: result)
+    code = main(["sim", "--goal", "10,30,17", "--json"])
+    assert code == 1
+    out = capsys.readouterr().out
+    assert '"all_stages_finished": true' in out and '"success": false' in out
+
+
+@pytest.mark.slow
+def test_twenty_sims_back_to_back_and_four_in_parallel(tmp_path):
+    """Load: one process runs twenty episodes with bounded memory (Drake
+    keeps ~1 MB of each episode's Python systems: a bench recycles its
+    workers), and four `vib2move sim` processes run side by side."""
+    import json
+    import resource
+    import subprocess
+    import sys
+
+    def rss_mb():
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
+
+    scenario = _scenario((0.0, -0.04, 0.0), (0.01, 0.03, 0.3), ideal=False)
+    scenario.robot.enabled = False
+    scenario.planner.time_budget = 3.0
+    run_reconfiguration(scenario)
+    before = rss_mb()
+    for seed in range(20):
+        scenario.seed = seed
+        result = run_reconfiguration(scenario)
+        assert result.vibration_off
+    grown = rss_mb() - before
+    assert grown < 60.0, f"{grown:.0f} MB for 20 episodes"
+    processes = [subprocess.Popen(
+        [sys.executable, "-m", "vib2move_drake.cli", "sim", "--goal",
+         "10,30,17", "--no-robot", "--seed", str(seed), "--json",
+         "--log", str(tmp_path / f"run{seed}.npz")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for seed in range(4)]
+    outs = [p.communicate(timeout=300) for p in processes]
+    for process, (out, err) in zip(processes, outs):
+        assert process.returncode in (0, 1), err
+        assert "Traceback" not in err
+        summary = json.loads(out)
+        assert process.returncode == (0 if summary["success"] else 1)
+    assert all((tmp_path / f"run{seed}.npz").stat().st_size > 0
+               for seed in range(4))

@@ -140,5 +140,9 @@ def test_build_controller_gives_the_pi_the_planners_range_and_period():
     assert pi.params is PARAMS
     period = pi.GetUniquePeriodicDiscreteUpdateAttribute()
     assert period.period_sec() == 0.02
-    assert build_controller(get_plate(1), (0.01, 0.03, 0.3)).\
+    assert build_controller(get_plate(1), (0.01, 0.03, 0.3),
+                            PlannerParams()).\
         GetSubsystemByName("pi").params == PIParams()
+    # The default planner is the precise one: no PI in its diagram.
+    default = build_controller(get_plate(1), (0.01, 0.03, 0.3))
+    assert not default.HasSubsystemNamed("pi")

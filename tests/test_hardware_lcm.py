@@ -226,21 +226,22 @@ def test_plate_pose_and_its_age_on_the_station_clock():
     bench = Bench(_alive_config(plate_pose_poll_period=0.005))
     assert math.isinf(bench.output(ports.OBJECT_POSE_AGE)[0])
     pose = (0.012, -0.034, 0.2)
-    sent_once = messages.encode_plate_pose(1, *pose)
+    # (utime: the capture time, on the station's clock here)
+    sent_once = messages.encode_plate_pose(95_000, *pose)
     bench.run(0.095)
     bench.run(0.1, pose=lambda t: sent_once)  # published once, at 0.095 s
     bench.run(0.3)
     np.testing.assert_allclose(bench.output(ports.OBJECT_POSE_MEASURED),
                                pose)
     age = bench.output(ports.OBJECT_POSE_AGE)[0]
-    # measured from the arrival, seen at the first poll after 0.095 s
+    # counted from its capture time, 0.095 s (not from its arrival)
     assert 0.2 - 1e-9 <= age <= 0.205 + 1e-9
-    stale = messages.encode_plate_pose(2, math.nan, math.nan, math.nan)
+    stale = messages.encode_plate_pose(300_000, math.nan, math.nan, math.nan)
     bench.run(0.35, pose=lambda t: stale)
     assert math.isinf(bench.output(ports.OBJECT_POSE_AGE)[0])
     np.testing.assert_allclose(bench.output(ports.OBJECT_POSE_MEASURED),
                                pose)  # the last good pose is kept
-    fresh = messages.encode_plate_pose(3, 0.02, 0.0, 0.0)
+    fresh = messages.encode_plate_pose(350_000, 0.013, -0.034, 0.2)
     bench.run(0.4, pose=lambda t: fresh)
     assert bench.output(ports.OBJECT_POSE_AGE)[0] < 0.06
 
@@ -318,3 +319,46 @@ camera: {source: opencv:0, fx: 900.0, distortion: [0.1, 0.0, 0.0, 0.0]}
     assert config.relay.max_on_time == 10.0  # default kept
     assert config.camera.distortion == [0.1, 0.0, 0.0, 0.0]
     config.validate()
+
+
+def test_at_start_each_receiver_waits_for_a_first_valid_message():
+    # status_wait_on_start: garbage does not count; the silent channel is
+    # named, with what was rejected meanwhile.
+    bench = Bench(_alive_config(status_wait_on_start=0.1))
+    for _ in range(3):
+        bench.lcm.Publish(bench.config.wsg_status_channel, b"garbage")
+    bench.lcm.Publish(bench.config.iiwa_status_channel,
+                      _iiwa_status(Q_COMMAND, 1))
+    with pytest.raises(StatusTimeoutError) as raised:
+        bench.simulator.Initialize()
+    assert raised.value.channel == bench.config.wsg_status_channel
+    assert raised.value.rejected == {"undecodable": 3}
+    assert "waited status_wait_on_start" in str(raised.value)
+
+
+def test_bad_status_messages_are_counted_and_never_used():
+    bench = Bench(_alive_config())
+    good = _iiwa_status(Q_COMMAND, 1_000)
+    nan = _iiwa_status([math.nan] * 7, 2_000)
+    short = good[:30]
+    older = _iiwa_status(Q_COMMAND + 0.05, 500)
+    sources = iter([good, nan, short, older, good, b"x" * 412])
+    poses = []
+
+    def inf_pose(t):
+        poses.append(messages.encode_plate_pose(int(t * 1e6), math.inf, 0.0,
+                                                0.0))
+        return poses[-1]
+    bench.run(0.045, iiwa=lambda t: next(sources, None), pose=inf_pose)
+    hw = bench.hw
+    context = hw.iiwa_status_input.GetMyContextFromRoot(bench.context)
+    assert hw.iiwa_status_input.rejected(context) == {
+        "nonfinite": 1, "undecodable": 2, "out_of_order": 2}
+    measured = hw.iiwa_status_receiver.get_position_measured_output_port()
+    np.testing.assert_array_equal(measured.Eval(
+        hw.iiwa_status_receiver.GetMyContextFromRoot(bench.context)),
+        Q_COMMAND)
+    plate = hw.plate_pose_receiver
+    assert plate.rejected(plate.GetMyContextFromRoot(bench.context)) == {
+        "nonfinite": len(poses)}
+    assert math.isinf(bench.output(ports.OBJECT_POSE_AGE)[0])

@@ -64,10 +64,13 @@ def test_hardware_and_loopback_files_load_and_keep_the_other_defaults():
     for scenario in (hardware, loopback):
         scenario.hardware.validate()
         for field in dataclasses.fields(Scenario):
-            if field.name != "station":
-                # (repr: Drake's SimulatorConfig has no __eq__)
-                assert repr(getattr(scenario, field.name)) == repr(getattr(
-                    defaults, field.name)), field.name
+            # The station, and on hardware the cell's measured geometry.
+            if field.name == "station" or (
+                    field.name == "robot" and scenario is hardware):
+                continue
+            # (repr: Drake's SimulatorConfig has no __eq__)
+            assert repr(getattr(scenario, field.name)) == repr(getattr(
+                defaults, field.name)), field.name
     # Settings the file does not name keep HardwareConfig's defaults.
     assert hardware.hardware.plate_pose_poll_period == \
         HardwareConfig().plate_pose_poll_period

@@ -200,3 +200,44 @@ def test_the_station_starts_where_the_arm_is(tmp_path):
                                scenario.task.gripper_start, atol=1e-4)
     assert np.max(np.abs(q0 - kinematics.home)) > 0.1
     np.testing.assert_allclose(log.iiwa_command.values[0], q0, atol=1e-9)
+
+
+@pytest.mark.parametrize("how", ["stop request", "KeyboardInterrupt"])
+def test_an_interrupted_loopback_log_ends_with_the_relay_off(tmp_path, how):
+    # Stopped while it pulses: the off command, then the relay's off
+    # status, then the run's end, all in the log.
+    scenario = _scenario()
+    path = tmp_path / "stopped.lcmlog"
+    if how == "stop request":
+        calls = []
+
+        def asked():            # a signal after 1.2 s (checks every 0.1 s)
+            calls.append(1)
+            return "SIGTERM" if len(calls) > 12 else None
+        result = run_reconfiguration(scenario, log_path=path,
+                                     stop_requested=asked)
+        assert result.interrupted == "SIGTERM" and not result.success
+        assert result.reason.startswith("interrupted at t = ")
+        assert result.relay_off is True and result.vibration_off
+    else:
+        import vib2move_drake.hardware.loopback as loopback
+
+        class Interrupting(loopback.SimulatedRelay):
+            def _update(self, context, state):
+                if context.get_time() > 1.0 and self._inbox:
+                    raise KeyboardInterrupt
+                return super()._update(context, state)
+        from unittest import mock
+        with mock.patch.object(loopback, "SimulatedRelay", Interrupting), \
+                pytest.raises(KeyboardInterrupt):
+            run_reconfiguration(scenario, log_path=path)
+    events = list(read_lcm_log(path))
+    config = scenario.hardware
+    statuses = [(i, decode_drake_signal(d)[0][0] > 0.5)
+                for i, (_, c, d) in enumerate(events)
+                if c == config.vibration_status_channel]
+    assert any(on for _, on in statuses)          # it had vibrated
+    end = max(i for i, (_, c, _) in enumerate(events)
+              if c == runlog.RUN_END_CHANNEL)
+    assert statuses[-1][1] is False and statuses[-1][0] < end
+    recording_from_lcmlog(path)                   # and it reads

@@ -110,15 +110,25 @@ def test_patch_moments_of_a_uniform_disc():
         math.sqrt(0.5), abs=3e-3)
 
 
-def test_pad_patch_is_a_uniform_disc_pressed_with_the_grasp_force(plate):
+@pytest.mark.parametrize("resolution, tolerance", [
+    (0.003, 0.02),
+    # The default mesh (7.5 mm, half the pad radius) makes the disc a
+    # polygon: 4 % less area, r c 2 % short.
+    (PhysicsPlantParams().pad_resolution, 0.05)])
+def test_pad_patch_is_a_uniform_disc_pressed_with_the_grasp_force(
+        resolution, tolerance):
+    plate = PhysicsPlate(1, PhysicsPlantParams(pad_resolution=resolution),
+                         settle_time=0.0)
     context, _, simulator = _sim(plate, (0, 0, 0), (0.0, 0.03, 0.0))
     simulator.AdvanceTo(0.005)
     patches = plate.pad_patches(context)
     assert len(patches) == 2
     for patch in patches:
         assert patch["solver_force"] == pytest.approx(5.0, rel=0.01)
-        assert patch["area"] == pytest.approx(math.pi * 0.015 ** 2, rel=0.02)
-        assert patch["mean_radius"] / 0.015 == pytest.approx(2 / 3, abs=0.01)
+        assert patch["area"] == pytest.approx(math.pi * 0.015 ** 2,
+                                              rel=tolerance)
+        assert patch["mean_radius"] / 0.015 == pytest.approx(
+            2 / 3, rel=tolerance)
 
 
 @pytest.mark.slow
@@ -181,3 +191,16 @@ def test_twist_direction_agrees_with_the_model(plate):
         model = limit_surface.twist_direction(p.q_r_before, p.theta_e,
                                               params)
         assert np.sign(measured[2]) == np.sign(model[2])
+
+
+@pytest.mark.slow
+def test_identified_model_fits_the_pulses_better_than_no_motion():
+    from vib2move_drake.physics import identify_model
+    result = identify_model(LimitSurfaceParams(), plate_ids=[5],
+                            pulses_per_plate=2, c_values=(0.6, 1.0),
+                            progress=False)
+    assert result["c"] in (0.6, 1.0) and len(result["rows"]) == 2
+    fit = result["plates"][5]
+    assert 1e-3 < fit["slide_speed"] < 0.1               # m/s: it slid
+    assert fit["rmse_position"] < fit["baseline"][0]
+    assert result["sim_per_cpu"] > 0.0

@@ -1,6 +1,7 @@
 """The vibration relay program on gpiozero's mock pins and LCM memq:// / file://."""
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -180,20 +181,25 @@ def test_signal_switches_the_relay_program_off(tmp_path, signum):
         lines = []
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
-            line = process.stdout.readline()
+            line = process.stderr.readline()   # the log
             lines.append(line)
-            if line.startswith("relay ON") or not line:
+            if "relay ON" in line or not line:
                 break
-        assert lines[-1].startswith("relay ON"), "".join(lines)
+        assert "relay ON" in lines[-1], "".join(lines)
         process.send_signal(signum)
         out, err = process.communicate(timeout=20)
     finally:
         if process.poll() is None:
             process.kill()
     assert process.returncode == 0, err
+    err = "".join(lines) + err
     name = signal.Signals(signum).name
-    assert f"relay: {name}, switching off" in out
-    assert "relay OFF (shutdown" in out
+    # Timestamped, levelled log lines (the relay runs unattended).
+    assert re.search(rf"^\d{{4}}-\d\d-\d\d \d\d:\d\d:\d\d\.\d{{3}} "
+                     rf"WARNING +vib2move\.relay: {name}, switching off$",
+                     err, re.M), err
+    assert re.search(r"INFO +vib2move\.relay: relay OFF \(shutdown", err)
+    assert out == ""                            # stdout: results only
     status = [msg.VibrationStatus.decode(data)
               for _, channel, data in read_lcm_log(status_log)
               if channel == STATUS]
@@ -208,3 +214,99 @@ def test_bad_settings_are_refused_before_the_pin_is_touched():
               pin_factory=factory)
     assert factory.pin(PIN).state == 0  # never driven
     factory.close()
+
+
+# The relay's settings come from the station's scenario file ---------------
+
+def _write(path, text):
+    path.write_text(text)
+    return path
+
+
+CUSTOM = """station: !HardwareStation
+  interface:
+    lcm_url: "memq://"
+    vibration_command_channel: LAB_VIB_CMD
+    vibration_status_channel: LAB_VIB_STATUS
+    relay: {gpio_pin: 5, active_high: false, heartbeat_timeout: 0.3,
+            max_on_time: 20}
+"""
+
+
+@pytest.mark.parametrize("custom", [False, True])
+def test_relay_settings_are_the_stations_by_construction(tmp_path, custom):
+    """The relay (PyYAML, no Drake) and the station (yaml_load_typed) read
+    the same file into the same classes: nothing to keep in step by
+    hand."""
+    from vib2move_drake.devices.config import load_relay_settings
+    from vib2move_drake.scenario import load_scenario
+    scenario = (str(_write(tmp_path / "lab.yaml", CUSTOM)) if custom
+                else "hardware")
+    relay = load_relay_settings(scenario)
+    station = load_scenario(scenario).station.interface
+    assert relay.lcm_url == station.lcm_url
+    assert relay.command_channel == station.vibration_command_channel
+    assert relay.status_channel == station.vibration_status_channel
+    assert relay.relay == station.relay
+    if custom:
+        assert (relay.relay.gpio_pin, relay.relay.active_high,
+                relay.command_channel) == (5, False, "LAB_VIB_CMD")
+        assert relay.relay.status_period == RelayConfig().status_period
+
+
+@pytest.mark.parametrize("text, message", [
+    ("station: !HardwareStation\n  interface: {relay: {gpio_pn: 5}}\n",
+     "station.interface.relay: the field 'gpio_pn' is unknown"),
+    ("station: !HardwareStation\n  interface: {relay: {max_on_time: 0}}\n",
+     "relay.max_on_time = 0 s is out of range"),
+    ("station: !HardwareStation\n  interface: {relay: {active_high: 1}}\n",
+     "station.interface.relay.active_high = 1 has the wrong type"),
+    ("station: !LoopbackStation {}\n", "its station is !LoopbackStation"),
+    ("{}\n", "its station is the simulated one"),
+])
+def test_bad_relay_settings_name_the_file_and_the_field(tmp_path, text,
+                                                       message):
+    from vib2move_drake.devices.config import load_relay_settings
+    path = _write(tmp_path / "bad.yaml", text)
+    with pytest.raises(ValueError) as error:
+        load_relay_settings(str(path))
+    assert str(path) in str(error.value) and message in str(error.value)
+    with pytest.raises(ValueError, match="no such file"):
+        load_relay_settings(str(tmp_path / "missing.yaml"))
+
+
+def test_relay_settings_load_without_drake():
+    code = ("import sys\n"
+            "sys.modules['pydrake'] = None\nsys.modules['drake'] = None\n"
+            "from vib2move_drake.devices.config import load_relay_settings\n"
+            "s = load_relay_settings('hardware')\n"
+            "print(s.lcm_url, s.relay.gpio_pin, s.command_channel)\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ["udpm://239.255.76.67:7667?ttl=1", "17",
+                                     msg.VIBRATION_COMMAND_CHANNEL]
+
+
+def test_relay_program_takes_its_defaults_from_the_scenario(tmp_path):
+    lab = _write(tmp_path / "lab.yaml", CUSTOM)
+    env = dict(os.environ, GPIOZERO_PIN_FACTORY="mock")
+    result = subprocess.run(
+        [sys.executable, "-m", "vib2move_drake.cli", "relay", "--scenario",
+         str(lab), "--duration", "0.3"],
+        capture_output=True, text=True, timeout=60, env=env)
+    assert result.returncode == 0, result.stderr
+    assert ("GPIO 5 (active-low), commands on LAB_VIB_CMD, status on "
+            "LAB_VIB_STATUS, LCM memq://, timeout 0.3 s, max on 20 s"
+            in result.stderr)
+    assert f"settings from {lab} (station.interface)" in result.stderr
+    assert "WARNING" not in result.stderr
+    # An option overrides the file, and the log says the station won't know.
+    result = subprocess.run(
+        [sys.executable, "-m", "vib2move_drake.cli", "relay", "--scenario",
+         str(lab), "--duration", "0.2", "--pin", "6", "--timeout", "0.3"],
+        capture_output=True, text=True, timeout=60, env=env)
+    assert result.returncode == 0, result.stderr
+    assert "GPIO 6 (active-low)" in result.stderr
+    assert re.search(r"WARNING +vib2move\.relay: the command line changed "
+                     r"relay\.gpio_pin from the scenario's", result.stderr)

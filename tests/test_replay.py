@@ -3,6 +3,7 @@
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -16,8 +17,8 @@ from pydrake.systems.analysis import Simulator
 from vib2move_drake.cli import main
 from vib2move_drake.run import build_run_diagram, recording_of
 from vib2move_drake.recording import (
-    SIGNALS, Recording, build_replay_diagram, plate_pose_in_scene,
-    scenario_of)
+    FINAL_HOLD, SIGNALS, Recording, build_replay_diagram,
+    plate_pose_in_scene, scenario_of)
 from vib2move_drake.robot.scene import plate_pose
 from vib2move_drake.scenario import load_scenario
 
@@ -120,7 +121,8 @@ def test_replay_drives_the_same_poses_into_the_scene(run):
     built = build_replay_diagram(recording)
     simulator = Simulator(built.diagram)
     context = simulator.get_mutable_context()
-    assert built.end_time == pytest.approx(TIMES[-1])
+    assert built.recording_end == pytest.approx(TIMES[-1])
+    assert built.end_time == pytest.approx(TIMES[-1] + FINAL_HOLD)
     for t, (plate_run, link7_run) in zip(TIMES, poses):
         simulator.AdvanceTo(t)
         plate = plate_pose_in_scene(built.scene, context)
@@ -131,6 +133,62 @@ def test_replay_drives_the_same_poses_into_the_scene(run):
     # The plate moved between the compared times (the check can fail).
     first, last = poses[0][0], poses[-1][0]
     assert np.linalg.norm(first.translation() - last.translation()) > 1e-3
+
+
+def test_replay_ends_on_the_last_sample_and_holds_it(run):
+    """The last sample (a run's final stage, "done") is what the replay
+    shows from the recording's end on, for FINAL_HOLD s: a zero-order hold
+    alone would show the sample before it."""
+    _, _, recording = run
+    from dataclasses import replace
+    stage = recording.stage.copy()
+    stage[-1] = 4.0                       # as a run that reached the goal
+    done = replace(recording, stage=stage)
+    built = build_replay_diagram(done)
+    source = built.diagram.GetSubsystemByName("stage")
+    simulator = Simulator(built.diagram)
+    context = simulator.get_mutable_context()
+
+    def shown(t):
+        simulator.AdvanceTo(t)
+        return source.get_output_port().Eval(
+            source.GetMyContextFromRoot(context))[0]
+
+    assert shown(built.recording_end - 0.02) == recording.stage[-2]
+    assert shown(built.recording_end) == 4.0
+    assert shown(built.end_time) == 4.0
+    plate = built.diagram.GetSubsystemByName("object_pose")
+    np.testing.assert_allclose(plate.get_output_port().Eval(
+        plate.GetMyContextFromRoot(context)), recording.object_pose[-1])
+    with pytest.raises(ValueError, match="final_hold"):
+        build_replay_diagram(done, final_hold=0.0)
+
+
+def test_a_recording_of_another_schema_still_replays(run, caplog):
+    """A recording outlives its scenario's schema: fields this version
+    does not know are dropped (with a warning), the robot's kept."""
+    _, _, recording = run
+    from dataclasses import replace
+    text = recording.scenario_yaml.replace(
+        "plane_position:", "plane_position: [0.0, 0.61, 0.25]\n  old_plane:",
+        1).replace("planner:\n", "planner:\n  retired_gain: 3.0\n", 1)
+    assert "retired_gain" in text and "old_plane" in text
+    older = replace(recording, scenario_yaml=text)
+    with caplog.at_level("WARNING", logger="vib2move.replay"):
+        scenario = scenario_of(older)
+    assert "does not load with this version" in caplog.text
+    assert scenario.robot.plane_position == [0.0, 0.61, 0.25]
+    assert scenario.seed == recording.seed
+    built = build_replay_diagram(older)
+    assert np.allclose(built.scene.X_WP.translation(), [0.0, 0.61, 0.25])
+    # Not even the station's tag known: the robot section alone is kept.
+    assert "\nstation:\n" in text
+    alien = replace(recording, scenario_yaml=text.replace(
+        "\nstation:\n", "\nstation: !RetiredStation\n", 1))
+    with caplog.at_level("WARNING", logger="vib2move.replay"):
+        scenario = scenario_of(alien)
+    assert "replaying with its robot section" in caplog.text
+    assert scenario.robot.plane_position == [0.0, 0.61, 0.25]
 
 
 def test_replay_without_joints_uses_the_ik_of_the_gripper_pose(run):
@@ -162,6 +220,17 @@ def _cli(argv, capsys):
     return exit_info.value.code, capsys.readouterr().err
 
 
+def test_replay_live_in_meshcat(run, tmp_path, capsys):
+    """`vib2move replay FILE` without --html draws in a live Meshcat (and
+    returns at once when stdin is no terminal)."""
+    _, _, recording = run
+    recording.save(tmp_path / "run.npz")
+    assert main(["replay", str(tmp_path / "run.npz"), "--realtime-rate",
+                 "0"]) == 0
+    out = capsys.readouterr().out
+    assert "Meshcat: http://localhost:" in out and "replaying" in out
+
+
 def test_replay_of_a_missing_or_malformed_file_is_a_clean_error(
         tmp_path, capsys):
     missing = tmp_path / "missing.npz"
@@ -190,6 +259,7 @@ def test_replay_of_a_missing_or_malformed_file_is_a_clean_error(
     assert code == 2 and "replay reads .npz or .lcmlog files" in err
 
 
+@pytest.mark.slow
 def test_sim_html_and_log_then_replay_html(tmp_path, capsys):
     html, log = tmp_path / "run.html", tmp_path / "run.npz"
     code = main(["sim", "--goal", "10,30,17", "--html", str(html),
@@ -214,57 +284,85 @@ def test_sim_html_and_log_then_replay_html(tmp_path, capsys):
 
 
 def _screenshot_shows_the_scene(html, tmp_path):
-    """The run's HTML in headless Chromium shows the plate and the arm
-    (the check of tests/test_meshcat_html.py)."""
+    """The run's HTML in headless Chromium frames the work: the plate
+    covers a set share of the window, the arm is in the picture (the
+    checks of tests/test_meshcat_html.py)."""
     sys.path.insert(0, str(Path(__file__).parent))
     try:
-        from test_meshcat_html import CHROMIUM, CHROMIUM_FLAGS, _pixels
+        from test_meshcat_html import assert_frames_the_work, screenshot
     finally:
         sys.path.pop(0)
-    if CHROMIUM is None:
-        pytest.skip("chromium is not installed")
-    from vib2move_drake.robot.models import PLATE_COLOURS
-    shot, profile = tmp_path / "shot.png", tmp_path / "profile"
-    profile.mkdir()
-    subprocess.run(
-        [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
-         "--window-size=800,600", "--virtual-time-budget=6000",
-         f"--screenshot={shot}", html.as_uri()],
-        check=True, timeout=90, stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL)
-    rgb = _pixels(shot)
-    assert rgb.std(axis=(0, 1)).max() > 0.05
-    plate = np.array(PLATE_COLOURS["acrylic"][:3])
-    blue = ((rgb[..., 2] > rgb[..., 0] + 0.3)
-            & (rgb[..., 2] > rgb[..., 1] + 0.1))
-    near = np.linalg.norm(rgb / np.maximum(rgb.max(axis=2, keepdims=True),
-                                           1e-6) - plate / plate.max(),
-                          axis=2) < 0.25
-    assert np.count_nonzero(blue & near) > 300
-    orange = ((rgb[..., 0] > 0.6) & (rgb[..., 1] > 0.15)
-              & (rgb[..., 1] < 0.55) & (rgb[..., 2] < 0.2))
-    assert np.count_nonzero(orange) > 300
+    rgb = screenshot(html, tmp_path / "shot.png", tmp_path / "profile")
+    assert_frames_the_work(rgb)
 
 
-def test_ctrl_c_stops_vib2move_sim_and_keeps_the_log(tmp_path):
-    log = tmp_path / "run.npz"
+@pytest.mark.slow
+def test_loopback_run_html_and_its_lcm_log_replay_show_the_same_picture(
+        tmp_path, capsys):
+    """`vib2move run` on the loopback draws the shared view (--html, as
+    --meshcat draws it live), and its LCM log replays to the same
+    picture: at the end both show the plate where it stopped and the lamp
+    of the final stage."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    try:
+        from test_meshcat_html import (assert_frames_the_work, plate_pixels,
+                                       screenshot)
+    finally:
+        sys.path.pop(0)
+    html, log = tmp_path / "run.html", tmp_path / "run.lcmlog"
+    code = main(["run", "--scenario", "loopback", "--object", "1", "--goal",
+                 "0,0,0", "--html", str(html), "--log", str(log),
+                 "--scenario-text", "{planner: {time_budget: 1.5}}"])
+    assert code in (0, 1), capsys.readouterr()
+    again = tmp_path / "replay.html"
+    assert main(["replay", str(log), "--html", str(again)]) == 0
+    capsys.readouterr()
+    budget = 6000                 # past both ends (1.5 s, + the hold)
+    run_rgb = screenshot(html, tmp_path / "run.png", tmp_path / "p1",
+                         budget)
+    replay_rgb = screenshot(again, tmp_path / "replay.png", tmp_path / "p2",
+                            budget)
+    assert_frames_the_work(run_rgb)
+    assert_frames_the_work(replay_rgb)
+    # The same picture: the plate's pixels agree to a few percent (the
+    # log's plate pose is the loopback's truth, sampled every 10 ms).
+    a, b = plate_pixels(run_rgb), plate_pixels(replay_rgb)
+    assert np.count_nonzero(a ^ b) < 0.05 * np.count_nonzero(a | b)
+    assert np.abs(run_rgb - replay_rgb).mean() < 0.02
+
+
+@pytest.mark.parametrize("signum, name", [(signal.SIGINT, "Ctrl-C"),
+                                          (signal.SIGTERM, "SIGTERM")])
+def test_ctrl_c_stops_vib2move_sim_and_keeps_the_log(tmp_path, signum, name):
+    # SIGINT and SIGTERM alike: vibration off, the .npz and the .html
+    # recorded so far written, exit 130.
+    log, html = tmp_path / "run.npz", tmp_path / "run.html"
     process = subprocess.Popen(
         [sys.executable, "-m", "vib2move_drake.cli", "sim", "--goal",
-         "10,30,17", "--realtime-rate", "1", "--log", str(log)],
+         "10,30,17", "--realtime-rate", "1", "--log", str(log),
+         "--html", str(html)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        line = process.stdout.readline()     # printed as the run starts
-        assert line.startswith("simulating; Ctrl-C stops the run"), line
+        # Logged (stderr, timestamped) as the run starts.
+        lines = []
+        while not lines or ("simulating; Ctrl-C stops the run" not in
+                            lines[-1] and lines[-1]):
+            lines.append(process.stderr.readline())
+        assert re.search(r"^\d{4}-\d\d-\d\d \d\d:\d\d:\d\d\.\d{3} INFO +"
+                         r"vib2move\.run: simulating; Ctrl-C stops the run",
+                         lines[-1]), lines
         import time
         time.sleep(1.5)
-        process.send_signal(signal.SIGINT)
+        process.send_signal(signum)
         out, err = process.communicate(timeout=60)
     finally:
         if process.poll() is None:
             process.kill()
     assert process.returncode == 130, (out, err)
-    assert "interrupted (Ctrl-C): vibration off" in err
+    assert f"interrupted ({name}): vibration off" in err
+    assert "Traceback" not in err
     assert f"log: {log}" in out
+    assert f"HTML replay: {html}" in out and html.stat().st_size > 1000
     saved = Recording.load(log)
     assert saved.reason.startswith("interrupted at t = ")
     assert 0.5 < saved.t[-1] < 10.0

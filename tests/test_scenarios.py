@@ -140,7 +140,8 @@ def test_sim_and_run_share_one_run_path(capsys):
     sim = _json_run(capsys, ["sim"] + task)
     run = _json_run(capsys, ["run", "--scenario", "sim"] + task)
     assert sim == run
-    assert sim[0] == 0 and sim[1]["station"] == "sim"
+    assert sim[0] == (0 if sim[1]["success"] else 1)
+    assert sim[1]["station"] == "sim" and sim[1]["pulses"] > 10
 
 
 def test_smoke_loopback(capsys, tmp_path):

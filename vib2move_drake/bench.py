@@ -1,6 +1,6 @@
 """The paper's experiments in simulation: Table II (closed-loop
 reconfiguration on the six plates) and Table I (the model's single-pulse
-error against the perturbed plate).
+error against the perturbed plate), run on Dask distributed.
 
 Table II: per plate, ``trials`` reconfigurations.  Starts: the finger
 anywhere on the plate with the pad fully on it, the relative angle uniform
@@ -9,6 +9,19 @@ in +-``START_ANGLE``; goals sampled as the paper did: within 50 mm and
 (:func:`vib2move_drake.planner.check_goal`: a gripper angle outside the
 range, the pad off the plate, no lever arm).  Every trial has its own seed
 (plate variation, step noise, camera noise) derived from the bench seed.
+
+Each trial is a pure function of the scenario's YAML text and its
+:class:`Trial` (:func:`trial_row`), so a worker on another machine with the
+project installed can run it, and a bench's rows are the same whether it ran
+in this process, on a local cluster of 1 or 8 workers or on a remote
+scheduler.  :class:`Engine` is where the trials run: in this process
+(``workers=0``), on a ``distributed.LocalCluster`` of processes (one thread
+each) or on an existing scheduler (``scheduler="tcp://HOST:PORT"``).  Drake
+keeps every Python system ever added to a diagram alive, so a worker runs
+its trials in a child process it replaces every ``recycle`` trials
+(:func:`serve`); memory stays bounded.  Rows stream to ``out_dir`` as they
+finish (trials.jsonl, trials.csv) and ``resume`` runs only the missing
+trials.
 """
 
 from __future__ import annotations
@@ -16,10 +29,15 @@ from __future__ import annotations
 import copy
 import csv
 import dataclasses
+import hashlib
 import json
 import math
-import multiprocessing
+import os
+import subprocess
+import sys
+import threading
 import time
+import traceback
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +45,6 @@ import numpy as np
 from vib2move_drake import limit_surface
 from vib2move_drake.planner import PlannerParams, check_goal
 from vib2move_drake.plates import PlateSpec, load_plates
-from vib2move_drake.run import run_reconfiguration
 from vib2move_drake.se2 import wrap_angle
 from vib2move_drake.sim_station import LimitSurfacePlate, sample_variation
 
@@ -43,9 +60,11 @@ PAPER_TABLE_I = {"rmse_position_mm": 1.849, "rmse_orientation_deg": 2.189,
 
 
 def sample_trial(plate: PlateSpec, rng: np.random.Generator,
-                 params: PlannerParams, max_tries: int = 10000):
+                 params: PlannerParams, max_tries: int = 10000,
+                 also=()):
     """A (start, goal, discarded) triple: relative poses q_r (m, m, rad) that
-    the planner accepts, and how many sampled goals were discarded."""
+    the planner accepts (and every PlannerParams of ``also``), and how many
+    sampled goals were discarded."""
     pad = params.model.pad_radius
     hx, hy = plate.width / 2 - pad, plate.height / 2 - pad
     discarded = 0
@@ -58,7 +77,8 @@ def sample_trial(plate: PlateSpec, rng: np.random.Generator,
                         radius * math.sin(bearing),
                         rng.uniform(-GOAL_ANGLE, GOAL_ANGLE)]
         try:
-            check_goal(plate, start, goal, params)
+            for p in (params, *also):
+                check_goal(plate, start, goal, p)
         except ValueError:
             discarded += 1
             continue
@@ -78,36 +98,85 @@ class Trial:
     discarded: int
 
 
-def make_trials(scenario, trials: int, seed: int, plate_ids=None
-                ) -> list[Trial]:
-    """The bench's trials, reproducible from ``seed``."""
+def make_trials(scenario, trials: int, seed: int, plate_ids=None,
+                goal_planners: dict | None = None) -> list[Trial]:
+    """The bench's trials, reproducible from ``seed``; with
+    ``goal_planners`` ({plate_id: planner changes}, see
+    :func:`plate_scenarios`) the goals are those that the planner so
+    changed accepts too (so a bench with a changed planner and one without
+    run the same goals)."""
     params = scenario.planner.validate()
     plates = load_plates()
     out = []
     for plate_id in plate_ids or sorted(plates):
         rng = np.random.default_rng([seed, plate_id])
+        also = ()
+        if goal_planners and goal_planners.get(plate_id):
+            also = (_changed_planner(scenario, goal_planners[plate_id]),)
         for i in range(trials):
             start, goal, discarded = sample_trial(plates[plate_id], rng,
-                                                  params)
+                                                  params, also=also)
             out.append(Trial(plate_id, i, int(rng.integers(2 ** 31)),
                              start.tolist(), goal.tolist(), discarded))
     return out
 
 
-def _scenario_for(scenario, trial: Trial):
-    s = copy.deepcopy(scenario)
-    s.seed = trial.seed
-    s.task.object_id = trial.plate_id
-    s.task.start = list(trial.start)
-    s.task.goal = list(trial.goal)
-    return s
+# --- One trial: a pure function of (scenario YAML, Trial) -------------------
+
+#: Row fields that depend on the machine, not on the trial: left out when
+#: benches are compared (:func:`comparable`).
+TIMING_FIELDS = ("wall_time_s", "cpu_time_s", "rss_mb")
+#: Wall seconds between two progress reports of a running trial.
+PROGRESS_INTERVAL = 1.0
+#: Dask event topic of the running trials' simulated time.
+PROGRESS_TOPIC = "vib2move-bench-progress"
+#: Trials a worker's child process runs before it is replaced (see
+#: :func:`serve`): Drake keeps every Python system of every diagram, about
+#: 2.4 MB per limit-surface episode and 3.6 MB per physics episode
+#: (examples/benchmark_physics_closed_loop.py --memory).
+DEFAULT_RECYCLE = 25
 
 
-def run_trial(args) -> dict:
-    """Runs one trial; returns its CSV/JSON row (mm, degrees, s)."""
-    scenario, trial, record_path = args
-    result = run_reconfiguration(_scenario_for(scenario, trial),
-                                 record_path=record_path)
+def scenario_text(scenario) -> str:
+    """The scenario as the YAML text the workers load."""
+    from pydrake.common.yaml import yaml_dump_typed
+    return yaml_dump_typed(scenario)
+
+
+def trial_scenario(text: str, trial: Trial):
+    """The Scenario of one trial: ``text`` (YAML) with the trial's seed,
+    plate, start and goal."""
+    from vib2move_drake.scenario import load_scenario
+    scenario = load_scenario(data=text)
+    scenario.seed = trial.seed
+    scenario.task.object_id = trial.plate_id
+    scenario.task.start = list(trial.start)
+    scenario.task.goal = list(trial.goal)
+    return scenario
+
+
+def _jsonable(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    return value
+
+
+def trial_row(text: str, trial, record_path: bool = False,
+              progress=None) -> dict:
+    """Runs one trial of the scenario YAML ``text``; its row (mm, degrees,
+    s): the trial's inputs, then every field of ``RunResult.summary()``
+    (but the log path), ``wall_time_s`` and ``cpu_time_s``; with
+    ``record_path`` also ``_path`` and ``_stages``.  ``progress(t)`` is
+    called with the simulated time about every 0.5 s of it."""
+    from vib2move_drake.run import run_reconfiguration
+    if isinstance(trial, dict):
+        trial = Trial(**trial)
+    cpu = time.process_time()
+    result = run_reconfiguration(
+        trial_scenario(text, trial), record_path=record_path,
+        progress=lambda t, stage: progress and progress(t))
     row = {"plate": trial.plate_id, "trial": trial.trial,
            "seed": trial.seed,
            "start_x_mm": trial.start[0] * 1e3,
@@ -116,46 +185,459 @@ def run_trial(args) -> dict:
            "goal_x_mm": trial.goal[0] * 1e3,
            "goal_y_mm": trial.goal[1] * 1e3,
            "goal_phi_deg": math.degrees(trial.goal[2]),
-           "success": result.success,
-           "final_error_mm": result.final_error_mm,
-           "final_error_deg": result.final_error_deg,
-           "pulses": result.pulses, "sim_time_s": result.sim_time_s,
-           "wall_time_s": result.wall_time_s, "reason": result.reason,
            "discarded_goals": trial.discarded}
-    if record_path:
+    for key, value in result.summary().items():
+        if key != "log":
+            row.setdefault(key, _jsonable(value))
+    row["wall_time_s"] = result.wall_time_s
+    row["cpu_time_s"] = time.process_time() - cpu
+    if record_path and result.path is not None:
         row["_path"] = result.path.tolist()
         row["_stages"] = result.stages
     return row
 
 
-def run_trials(scenario, trials: list[Trial], *, processes: int = 2,
-               progress: bool = True, record_first: bool = False
-               ) -> list[dict]:
-    """Runs ``trials`` on ``processes`` worker processes (tqdm progress
-    bar); rows in trial order.  ``record_first`` keeps the first trial's
-    path (for Fig. 12)."""
-    jobs = [(scenario, t, record_first and i == 0)
+def comparable(rows) -> list[dict]:
+    """``rows`` without the TIMING_FIELDS and the recorded path ("_"
+    fields), in (plate, trial) order."""
+    return [{k: v for k, v in r.items() if k not in TIMING_FIELDS
+             and not k.startswith("_")}
+            for r in sorted(rows, key=lambda r: (r["plate"], r["trial"]))]
+
+
+def _rss_mb() -> float:
+    try:
+        import psutil
+        return psutil.Process().memory_info().rss / 1e6
+    except ImportError:     # psutil comes with distributed
+        return math.nan
+
+
+def serve(argv=None):
+    """A worker's child process: reads one JSON job a line on stdin
+    ({"text", "trial", "record_path"}), runs :func:`trial_row`, writes
+    {"t": simulated s} lines while it runs and then {"row": row} (or
+    {"error": traceback}) on its stdout.  Whatever else prints goes to
+    stderr.  Exits at end of input or when its parent dies."""
+    out = os.fdopen(os.dup(1), "w", buffering=1)
+    os.dup2(2, 1)
+    sys.stdout = sys.stderr
+    parent = os.getppid()
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(2.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+    for line in sys.stdin:
+        job = json.loads(line)
+        last = [0.0]
+
+        def progress(t):
+            now = time.monotonic()
+            if now - last[0] >= PROGRESS_INTERVAL:
+                last[0] = now
+                out.write(json.dumps({"t": t}) + "\n")
+
+        try:
+            row = trial_row(job["text"], job["trial"], job["record_path"],
+                            progress)
+            row["rss_mb"] = _rss_mb()
+            out.write(json.dumps({"row": row}) + "\n")
+        except BaseException:   # noqa: BLE001 -- reported to the parent
+            out.write(json.dumps({"error": traceback.format_exc()}) + "\n")
+
+
+class _Child:
+    """The child process (:func:`serve`) a worker runs its trials in,
+    replaced after ``recycle`` trials."""
+
+    _current = None
+
+    def __init__(self):
+        self.process = subprocess.Popen(
+            [sys.executable, "-c",
+             "from vib2move_drake.bench import serve; serve()"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+            bufsize=1)
+        self.trials = 0
+
+    @classmethod
+    def get(cls, recycle: int) -> "_Child":
+        child = cls._current
+        if child is not None and (child.trials >= recycle
+                                  or child.process.poll() is not None):
+            child.close()
+            child = None
+        if child is None:
+            child = cls._current = _Child()
+        return child
+
+    def run(self, job: dict, progress) -> dict:
+        self.trials += 1
+        self.process.stdin.write(json.dumps(job) + "\n")
+        self.process.stdin.flush()
+        for line in self.process.stdout:
+            message = json.loads(line)
+            if "t" in message:
+                progress(message["t"])
+            elif "row" in message:
+                return message["row"]
+            else:
+                raise RuntimeError(f"trial {job['trial']} failed in the "
+                                   f"child process:\n{message['error']}")
+        raise RuntimeError(f"the child process running trial "
+                           f"{job['trial']} died (exit status "
+                           f"{self.process.wait()})")
+
+    def close(self):
+        try:
+            self.process.stdin.close()
+            self.process.wait(timeout=10)
+        except (OSError, subprocess.TimeoutExpired):
+            self.process.kill()
+        if _Child._current is self:
+            _Child._current = None
+
+
+def run_trial_task(text: str, trial: dict, record_path: bool = False,
+                   recycle: int = DEFAULT_RECYCLE) -> dict:
+    """What a Dask worker runs for one trial: :func:`trial_row` in its
+    child process (``recycle`` > 0) or in itself (0), reporting the
+    simulated time on PROGRESS_TOPIC."""
+    key = (trial["plate_id"], trial["trial"])
+    try:
+        from distributed import get_worker
+        worker = get_worker()
+    except (ImportError, ValueError):
+        worker = None
+    last = [0.0]
+
+    def progress(t):
+        now = time.monotonic()
+        if worker is not None and now - last[0] >= PROGRESS_INTERVAL:
+            last[0] = now
+            worker.log_event(PROGRESS_TOPIC, {"key": key, "t": t})
+
+    if recycle <= 0:
+        row = trial_row(text, trial, record_path, progress)
+        row["rss_mb"] = _rss_mb()
+        return row
+    return _Child.get(recycle).run(
+        {"text": text, "trial": trial, "record_path": record_path},
+        progress)
+
+
+# --- Where the tasks run ------------------------------------------------------
+
+class Engine:
+    """Runs bench tasks: in this process (``workers=0``), on a local Dask
+    cluster of ``workers`` processes with one thread each (default: one
+    per CPU), or on the Dask scheduler at ``scheduler``
+    ("tcp://HOST:PORT", workers started there with ``dask worker``).
+
+    Use as a context manager; :meth:`map` runs the jobs.
+    """
+
+    def __init__(self, workers: int | None = None, scheduler: str | None =
+                 None, *, host: str = "127.0.0.1"):
+        if workers is None:
+            workers = os.cpu_count() or 1
+        if workers < 0:
+            raise ValueError(f"workers must be >= 0, got {workers}")
+        self.workers = workers
+        self.scheduler = scheduler
+        self.host = host
+        self.client = None
+        self._cluster = None
+        self._depth = 0
+
+    @property
+    def in_process(self) -> bool:
+        return self.scheduler is None and self.workers == 0
+
+    def describe(self) -> str:
+        if self.scheduler:
+            if self.client is None:
+                return f"the workers of the scheduler at {self.scheduler}"
+            n = len(self.client.scheduler_info()["workers"])
+            return f"{n} workers of the scheduler at {self.scheduler}"
+        if self.in_process:
+            return "this process"
+        return f"{self.workers} local worker processes"
+
+    def __enter__(self):
+        self._depth += 1
+        if self.in_process or self._depth > 1:
+            return self
+        import logging
+
+        from distributed import Client, LocalCluster
+        if self.scheduler:
+            self.client = Client(self.scheduler)
+        else:
+            self._cluster = LocalCluster(
+                n_workers=self.workers, threads_per_worker=1,
+                processes=True, host=self.host, dashboard_address=None,
+                # The scheduler's HTTP server (always started) on a free
+                # port of ``host``, not on 8787 of every interface.
+                scheduler_kwargs={"dashboard_address": f"{self.host}:0"},
+                silence_logs=logging.ERROR)
+            self.client = Client(self._cluster)
+        return self
+
+    def __exit__(self, *exc):
+        self._depth -= 1
+        if self._depth > 0:
+            return
+        if self.client is not None:
+            self.client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+        self.client = self._cluster = None
+
+    def map(self, fn, jobs, *, on_result=None, on_progress=None,
+            local_progress=None):
+        """``fn(*job)`` for each job; results in the order of ``jobs``.
+        ``on_result(i, result)`` is called as each finishes (in this
+        process); ``on_progress(message)`` with each PROGRESS_TOPIC
+        message of the workers.  In this process, ``local_progress(i)``
+        makes the ``progress`` callback of job i (passed as keyword)."""
+        jobs = list(jobs)
+        results = [None] * len(jobs)
+        if self.in_process:
+            for i, job in enumerate(jobs):
+                kwargs = {}
+                if local_progress is not None:
+                    kwargs["progress"] = local_progress(i)
+                results[i] = fn(*job, **kwargs)
+                if on_result:
+                    on_result(i, results[i])
+            return results
+        from distributed import as_completed
+        handler = None
+        if on_progress is not None:
+            def handler(event):
+                on_progress(event[1])
+            self.client.subscribe_topic(PROGRESS_TOPIC, handler)
+        try:
+            futures = {self.client.submit(fn, *job, pure=False, retries=1):
+                       i for i, job in enumerate(jobs)}
+            for future in as_completed(futures):
+                i = futures[future]
+                results[i] = future.result()
+                future.release()
+                if on_result:
+                    on_result(i, results[i])
+        finally:
+            if handler is not None:
+                self.client.unsubscribe_topic(PROGRESS_TOPIC)
+        return results
+
+
+# --- Streaming the rows ---------------------------------------------------------
+
+class TrialLog:
+    """The rows of a bench in ``out_dir``, appended as they finish:
+    trials.jsonl (every field, one JSON row a line: what ``resume`` reads)
+    and trials.csv (the public fields), with bench_meta.json saying what
+    was run."""
+
+    def __init__(self, out_dir, *, meta: dict, resume: bool = False):
+        self.dir = Path(out_dir)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.jsonl = self.dir / "trials.jsonl"
+        self.csv = self.dir / "trials.csv"
+        meta_file = self.dir / "bench_meta.json"
+        self.rows = self._read() if self.jsonl.exists() else []
+        if self.rows and not resume:
+            raise ValueError(
+                f"--out {str(self.dir)!r} already holds {len(self.rows)} "
+                f"trials; --resume finishes that bench, or choose another "
+                f"directory")
+        if resume and meta_file.exists():
+            old = json.loads(meta_file.read_text())
+            for key in ("scenario_sha1", "seed"):
+                if old.get(key) != meta.get(key):
+                    raise ValueError(
+                        f"--resume: {str(self.dir)!r} holds a bench with "
+                        f"another {key.split('_')[0]} ({old.get(key)!r}, "
+                        f"now {meta.get(key)!r})")
+        meta_file.write_text(json.dumps(meta, indent=1))
+        # A line cut by an interruption is dropped: rewrite the good ones.
+        with open(self.jsonl, "w") as f:
+            for row in self.rows:
+                f.write(json.dumps(row) + "\n")
+        self._write_csv(self.rows)
+
+    def _read(self) -> list[dict]:
+        rows = []
+        for line in self.jsonl.read_text().splitlines():
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue
+        return rows
+
+    @property
+    def done(self) -> set:
+        """The (plate, trial, seed) keys already run."""
+        return {(r["plate"], r["trial"], r["seed"]) for r in self.rows}
+
+    def append(self, row: dict):
+        self.rows.append(row)
+        with open(self.jsonl, "a") as f:
+            f.write(json.dumps(row) + "\n")
+        fields = self._fields(self.rows[:1])
+        new = not self.csv.exists() or self.csv.stat().st_size == 0
+        with open(self.csv, "a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fields,
+                                    extrasaction="ignore")
+            if new:
+                writer.writeheader()
+            writer.writerow(_csv_row(row))
+
+    @staticmethod
+    def _fields(rows) -> list[str]:
+        fields = []
+        for r in rows:
+            fields += [k for k in r if not k.startswith("_")
+                       and k not in fields]
+        return fields
+
+    def _write_csv(self, rows):
+        write_csv(self.csv, rows)
+
+
+def write_csv(path, rows):
+    """``rows``' public fields (not starting with "_") as CSV; lists and
+    dicts as JSON text."""
+    with open(path, "w", newline="") as f:
+        if not rows:
+            return
+        writer = csv.DictWriter(f, fieldnames=TrialLog._fields(rows),
+                                extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(_csv_row(r) for r in rows)
+
+
+def _csv_row(row: dict) -> dict:
+    return {k: (json.dumps(v) if isinstance(v, (list, dict)) else v)
+            for k, v in row.items() if not k.startswith("_")}
+
+
+class _Progress:
+    """tqdm bar over trials; its postfix shows the running trials'
+    simulated time (physics runs take minutes each)."""
+
+    def __init__(self, total: int, enabled: bool, desc: str = "bench",
+                 unit: str = "trial", initial: int = 0):
+        self.bar = None
+        self.running = {}
+        self.lock = threading.Lock()
+        if enabled:
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, unit=unit, desc=desc,
+                            initial=initial)
+
+    def sim_time(self, key, t):
+        if self.bar is None:
+            return
+        with self.lock:
+            self.running[tuple(key)] = t
+            self.bar.set_postfix_str(", ".join(
+                f"plate {p} #{i}: {s:.1f} s" for (p, i), s in
+                sorted(self.running.items())[:4]) + " simulated")
+
+    def done(self, key=None):
+        if self.bar is None:
+            return
+        with self.lock:
+            self.running.pop(tuple(key) if key else None, None)
+            self.bar.update()
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def plate_scenarios(scenario, planner_by_plate: dict | None, plate_ids
+                    ) -> dict:
+    """{plate_id: scenario YAML text}: ``scenario`` with, for each plate in
+    ``planner_by_plate``, those planner fields changed ({"c": ...} sets
+    the model's torque factor, other keys PlannerParams fields)."""
+    base = scenario_text(scenario)
+    texts = {}
+    for plate_id in plate_ids:
+        changes = (planner_by_plate or {}).get(plate_id)
+        if not changes:
+            texts[plate_id] = base
+            continue
+        s = copy.deepcopy(scenario)
+        s.planner = _changed_planner(scenario, changes)
+        texts[plate_id] = scenario_text(s)
+    return texts
+
+
+def _changed_planner(scenario, changes: dict) -> PlannerParams:
+    planner = copy.deepcopy(scenario.planner)
+    for key, value in changes.items():
+        if key == "c":
+            planner.model.c = float(value)
+        else:
+            setattr(planner, key, value)
+    return planner.validate()
+
+
+def run_trials(scenario, trials: list[Trial], *, engine: Engine | None =
+               None, recycle: int = DEFAULT_RECYCLE, progress: bool = True,
+               record_first: bool = False, on_row=None, initial: int = 0,
+               planner_by_plate: dict | None = None) -> list[dict]:
+    """Runs ``trials`` of ``scenario`` on ``engine`` (default: a local
+    cluster, one worker per CPU); rows in trial order.  ``on_row(row)`` is
+    called as each finishes; ``record_first`` keeps the first trial's path
+    (for Fig. 12); ``recycle``: see :func:`run_trial_task`;
+    ``planner_by_plate``: see :func:`plate_scenarios`."""
+    texts = plate_scenarios(scenario, planner_by_plate,
+                            sorted({t.plate_id for t in trials}))
+    jobs = [(texts[t.plate_id], dataclasses.asdict(t),
+             record_first and i == 0, recycle)
             for i, t in enumerate(trials)]
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(jobs), unit="trial", desc="bench")
-    rows = [None] * len(jobs)
-    if processes <= 1:
-        for i, job in enumerate(jobs):
-            rows[i] = run_trial(job)
-            if bar:
-                bar.update()
-    else:
-        context = multiprocessing.get_context("spawn")
-        with context.Pool(processes) as pool:
-            for i, row in enumerate(pool.imap(run_trial, jobs)):
-                rows[i] = row
-                if bar:
-                    bar.update()
-    if bar:
+    bar = _Progress(len(jobs) + initial, progress, initial=initial)
+
+    def finished(i, row):
+        bar.done((row["plate"], row["trial"]))
+        if on_row:
+            on_row(row)
+
+    def local(i):
+        key = (trials[i].plate_id, trials[i].trial)
+        return lambda t: bar.sim_time(key, t)
+
+    engine = engine or Engine()
+    try:
+        engine.__enter__()
+        if engine.in_process:
+            # Here the trial runs in this process: no child, no events.
+            rows = engine.map(
+                lambda text, trial, rec, _, progress=None: _local_row(
+                    text, trial, rec, progress),
+                jobs, on_result=finished, local_progress=local)
+        else:
+            rows = engine.map(run_trial_task, jobs, on_result=finished,
+                              on_progress=lambda m: bar.sim_time(m["key"],
+                                                                 m["t"]))
+    finally:
+        engine.__exit__(None, None, None)
         bar.close()
     return rows
+
+
+def _local_row(text, trial, record_path, progress):
+    row = trial_row(text, trial, record_path, progress)
+    row["rss_mb"] = _rss_mb()
+    return row
 
 
 def is_ideal(scenario) -> bool:
@@ -218,6 +700,30 @@ def format_table_ii(table: list[dict], ideal: bool) -> str:
     return "\n".join(lines)
 
 
+def cost(rows: list[dict]) -> dict:
+    """The bench's cost from its rows: ``cpu_time_s`` and ``sim_time_s``
+    summed, ``sim_per_cpu`` (simulated s per CPU s of a worker),
+    ``longest_cpu_s`` (the longest trial) and ``max_rss_mb`` (the largest
+    resident memory a trial's process reached)."""
+    cpu = sum(r.get("cpu_time_s", math.nan) for r in rows)
+    sim = sum(r["sim_time_s"] for r in rows)
+    return {"cpu_time_s": cpu, "sim_time_s": sim,
+            "sim_per_cpu": sim / cpu if cpu else math.nan,
+            "longest_cpu_s": max((r.get("cpu_time_s", 0.0) for r in rows),
+                                 default=0.0),
+            "max_rss_mb": max((r.get("rss_mb", 0.0) for r in rows),
+                              default=0.0)}
+
+
+def expected_wall_time(rows: list[dict], workers: int) -> float:
+    """The wall time the trials of ``rows`` would take on ``workers``
+    workers, s: their CPU time shared out (greedy, longest first)."""
+    loads = [0.0] * max(1, workers)
+    for c in sorted((r.get("cpu_time_s", 0.0) for r in rows), reverse=True):
+        loads[loads.index(min(loads))] += c
+    return max(loads)
+
+
 def write_outputs(rows: list[dict], table: list[dict], out_dir, *,
                   meta: dict) -> dict:
     """Writes trials.csv, trials.json (with the table and ``meta``),
@@ -230,11 +736,9 @@ def write_outputs(rows: list[dict], table: list[dict], out_dir, *,
     public = [{k: v for k, v in r.items() if not k.startswith("_")}
               for r in rows]
     files = {"csv": out / "trials.csv", "json": out / "trials.json",
+             "jsonl": out / "trials.jsonl",
              "fig10": out / "fig10_errors.png"}
-    with open(files["csv"], "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(public[0]))
-        writer.writeheader()
-        writer.writerows(public)
+    write_csv(files["csv"], rows)
     with open(files["json"], "w") as f:
         json.dump({"meta": meta, "table": table, "trials": public}, f,
                   indent=1)
@@ -248,62 +752,102 @@ def write_outputs(rows: list[dict], table: list[dict], out_dir, *,
         plot_stage_path(np.asarray(r["_path"]), load_plates()[r["plate"]],
                         goal, files["fig12"],
                         title=f"plate {r['plate']}, trial {r['trial']}")
+    if not files["jsonl"].exists():
+        del files["jsonl"]
     return {k: str(v) for k, v in files.items()}
 
 
 def run_bench(scenario, *, trials: int = 10, seed: int = 0,
-              processes: int = 2, progress: bool = True, out_dir=None,
-              plate_ids=None) -> dict:
-    """Table II in simulation.  Returns {"table", "trials", "files",
-    "wall_time_s"}."""
+              engine: Engine | None = None, recycle: int = DEFAULT_RECYCLE,
+              progress: bool = True, out_dir=None, resume: bool = False,
+              plate_ids=None, planner_by_plate: dict | None = None,
+              goal_planners: dict | None = None) -> dict:
+    """Table II in simulation on ``engine`` (default: this process).
+
+    With ``out_dir`` the rows stream to trials.jsonl / trials.csv there as
+    they finish and trials.json and the figures are written at the end;
+    ``resume`` runs only the trials of the plan missing from trials.jsonl
+    (same scenario and seed).  ``planner_by_plate`` changes the planner
+    per plate (:func:`plate_scenarios`, e.g. a model identified on the
+    plant); its goals are those it accepts too, as are those of
+    ``goal_planners`` (same form; the planner run is not changed by it).
+    Returns {"table", "trials", "files", "wall_time_s", "cost", "ran",
+    "engine"}."""
     wall = time.perf_counter()
-    plan = make_trials(scenario, trials, seed, plate_ids)
-    rows = run_trials(scenario, plan, processes=processes,
-                      progress=progress, record_first=out_dir is not None)
+    plan = make_trials(scenario, trials, seed, plate_ids,
+                       goal_planners=goal_planners or planner_by_plate)
+    texts = plate_scenarios(scenario, planner_by_plate,
+                            sorted({t.plate_id for t in plan}))
+    text = "".join(texts[p] for p in sorted(texts))
+    engine = engine or Engine(workers=0)
+    meta = {"seed": seed, "trials_per_plate": trials,
+            "plates": sorted({t.plate_id for t in plan}),
+            "ideal": is_ideal(scenario),
+            "scenario_sha1": hashlib.sha1(text.encode()).hexdigest(),
+            "planner_by_plate": {str(k): v for k, v in
+                                 (planner_by_plate or {}).items()},
+            "paper": PAPER_TABLE_II}
+    log = None
+    done = {}
+    if out_dir is not None:
+        log = TrialLog(out_dir, meta=dict(
+            meta, scenario=scenario_text(scenario)), resume=resume)
+        done = {(r["plate"], r["trial"], r["seed"]): r for r in log.rows}
+    elif resume:
+        raise ValueError("resume needs an output directory (--out)")
+    todo = [t for t in plan if (t.plate_id, t.trial, t.seed) not in done]
+    with engine:
+        new = run_trials(scenario, todo, engine=engine, recycle=recycle,
+                         progress=progress,
+                         record_first=(out_dir is not None and bool(todo)
+                                       and todo[0] is plan[0]),
+                         on_row=log.append if log else None,
+                         initial=len(plan) - len(todo),
+                         planner_by_plate=planner_by_plate)
+        described = engine.describe()
+    by_key = dict(done)
+    by_key.update({(r["plate"], r["trial"], r["seed"]): r for r in new})
+    rows = [by_key[(t.plate_id, t.trial, t.seed)] for t in plan]
     table = table_ii(rows)
     wall = time.perf_counter() - wall
+    spent = cost(rows)
     files = {}
     if out_dir is not None:
-        files = write_outputs(rows, table, out_dir, meta={
-            "seed": seed, "trials_per_plate": trials,
-            "ideal": is_ideal(scenario),
-            "processes": processes, "wall_time_s": wall,
-            "paper": PAPER_TABLE_II})
+        files = write_outputs(rows, table, out_dir, meta=dict(
+            meta, engine=described, recycle=recycle,
+            wall_time_s=wall, ran=len(todo), cost=spent))
     return {"table": table,
             "trials": [{k: v for k, v in r.items() if not k.startswith("_")}
                        for r in rows],
-            "files": files, "wall_time_s": wall}
+            "files": files, "wall_time_s": wall, "cost": spent,
+            "ran": len(todo), "engine": described}
 
 
 # --- Table I: the model's single-pulse error --------------------------------
 
-def model_bench(scenario, *, pulses: int = PAPER_TABLE_I["pulses"],
-                seed: int = 0, with_camera: bool = True) -> dict:
-    """Table I in simulation: single pulses from random poses.
+#: Pulses per Table I task.
+MODEL_CHUNK = 200
 
-    Each pulse starts from a random finger pose on a random plate of the
-    six (pad on the plate, relative angle in +-60 deg) at a random gripper
-    angle in the range; the planner's model (``scenario.model``) predicts
-    the pulse, the perturbed plate (a PlateVariation sampled per pulse, as
-    in the closed loop, with step noise) makes it.  Returns the RMSE of the
-    finger's position in the plate (mm) and of the relative angle (deg),
-    model vs true plate, and -- ``with_camera`` -- vs the camera's
-    measurement of the true plate (noise on both ends of the pulse).
-    """
+
+def model_pulse_errors(text: str, seed: int, first: int, stop: int,
+                       with_camera: bool = True) -> list:
+    """Pulses ``first`` .. ``stop - 1`` of :func:`model_bench` for the
+    scenario YAML ``text``: per pulse (position error m, angle error rad,
+    camera position error m, camera angle error rad) -- model vs true plate
+    and vs the camera.  Pulse i is drawn from its own seed [seed, 1, i]."""
+    from vib2move_drake.scenario import load_scenario
+    scenario = load_scenario(data=text)
     params = scenario.planner.validate()
     model = params.model
     plate_config = scenario.simulated_plate
-    if not isinstance(plate_config, LimitSurfacePlate):
-        raise ValueError("Table I against the limit-surface plate needs a "
-                         "station with a LimitSurfacePlate")
     plates = load_plates()
     ids = sorted(plates)
-    rng = np.random.default_rng([seed, 1])
     steps = int(round(params.pulse_duration / plate_config.update_period))
     delta = plate_config.slide_speed * plate_config.update_period
-    pos_err, ang_err, cam_pos, cam_ang = [], [], [], []
     sensor = scenario.station.camera
-    for i in range(pulses):
+    out = []
+    for i in range(first, stop):
+        rng = np.random.default_rng([seed, 1, i])
         plate = plates[ids[int(rng.integers(len(ids)))]]
         pad = model.pad_radius
         hx, hy = plate.width / 2 - pad, plate.height / 2 - pad
@@ -321,8 +865,9 @@ def model_bench(scenario, *, pulses: int = PAPER_TABLE_I["pulses"],
         for k in range(steps):
             actual = limit_surface.step(actual, theta, truth,
                                         delta * factors[k])
-        pos_err.append(math.hypot(*(predicted[:2] - actual[:2])))
-        ang_err.append(float(wrap_angle(predicted[2] - actual[2])))
+        row = [math.hypot(*(predicted[:2] - actual[:2])),
+               float(wrap_angle(predicted[2] - actual[2])), math.nan,
+               math.nan]
         if with_camera:
             # The camera sees q_o; q_r follows from it and the known q_e.
             q_e = np.array([0.0, 0.0, theta])
@@ -336,16 +881,54 @@ def model_bench(scenario, *, pulses: int = PAPER_TABLE_I["pulses"],
             # The model is run from the measured start, as on the robot.
             predicted_seen = limit_surface.predict_path(
                 seen_start, theta, model, delta, steps)[-1]
-            cam_pos.append(math.hypot(*(predicted_seen[:2] - seen_end[:2])))
-            cam_ang.append(float(wrap_angle(predicted_seen[2]
-                                            - seen_end[2])))
+            row[2] = math.hypot(*(predicted_seen[:2] - seen_end[:2]))
+            row[3] = float(wrap_angle(predicted_seen[2] - seen_end[2]))
+        out.append(row)
+    return out
+
+
+def model_bench(scenario, *, pulses: int = PAPER_TABLE_I["pulses"],
+                seed: int = 0, with_camera: bool = True,
+                engine: Engine | None = None, progress: bool = False
+                ) -> dict:
+    """Table I in simulation: single pulses from random poses, on
+    ``engine`` (default this process), MODEL_CHUNK pulses a task.
+
+    Each pulse starts from a random finger pose on a random plate of the
+    six (pad on the plate, relative angle in +-60 deg) at a random gripper
+    angle in the range; the planner's model (``scenario.model``) predicts
+    the pulse, the perturbed plate (a PlateVariation sampled per pulse, as
+    in the closed loop, with step noise) makes it.  Returns the RMSE of the
+    finger's position in the plate (mm) and of the relative angle (deg),
+    model vs true plate, and -- ``with_camera`` -- vs the camera's
+    measurement of the true plate (noise on both ends of the pulse).
+    """
+    scenario.planner.validate()
+    if not isinstance(scenario.simulated_plate, LimitSurfacePlate):
+        raise ValueError("Table I against the limit-surface plate needs a "
+                         "station with a LimitSurfacePlate")
+    text = scenario_text(scenario)
+    jobs = [(text, seed, k, min(pulses, k + MODEL_CHUNK), with_camera)
+            for k in range(0, pulses, MODEL_CHUNK)]
+    engine = engine or Engine(workers=0)
+    bar = _Progress(pulses, progress, desc="Table I", unit="pulse")
+
+    def finished(i, rows):
+        if bar.bar is not None:
+            bar.bar.update(len(rows))
+
+    with engine:
+        chunks = engine.map(model_pulse_errors, jobs, on_result=finished)
+    bar.close()
+    errors = np.array([row for chunk in chunks for row in chunk])
     out = {"pulses": pulses, "pulse_duration_s":
            scenario.planner.pulse_duration,
            "ideal": is_ideal(scenario),
-           "rmse_position_mm": rmse(pos_err) * 1e3,
-           "rmse_orientation_deg": math.degrees(rmse(ang_err)),
+           "rmse_position_mm": rmse(errors[:, 0]) * 1e3,
+           "rmse_orientation_deg": math.degrees(rmse(errors[:, 1])),
            "paper": PAPER_TABLE_I}
     if with_camera:
-        out["camera_rmse_position_mm"] = rmse(cam_pos) * 1e3
-        out["camera_rmse_orientation_deg"] = math.degrees(rmse(cam_ang))
+        out["camera_rmse_position_mm"] = rmse(errors[:, 2]) * 1e3
+        out["camera_rmse_orientation_deg"] = math.degrees(rmse(
+            errors[:, 3]))
     return out

@@ -241,7 +241,10 @@ CONTROLLER_OUTPUTS = (ports.GRIPPER_POSE_COMMAND, ports.VIBRATION_COMMAND)
 def build_controller(plate: PlateSpec, goal,
                      planner_params: PlannerParams | None = None,
                      pi_params: PIParams | None = None):
-    """The controller Diagram: StagePlanner + PIController.
+    """The controller Diagram for the planner config's type: the precise
+    planner (:class:`~vib2move_drake.precise_planner.PrecisePlannerParams`,
+    the default; ``pi_params`` unused) alone, or the paper's StagePlanner +
+    PIController (a plain :class:`PlannerParams`).
 
     ``goal`` is the relative pose q_g (m, m, rad); ``None`` parameters are
     the defaults.  The PI gets the planner's angle range and update period.
@@ -250,10 +253,22 @@ def build_controller(plate: PlateSpec, goal,
     :func:`vib2move_drake.station.connect_by_port_name`.  The planner ends
     a simulation when the run is over (see :class:`StagePlanner`).
     """
-    planner_params = (PlannerParams() if planner_params is None
+    from vib2move_drake.precise_planner import (PrecisePlanner,
+                                                PrecisePlannerParams)
+    planner_params = (PrecisePlannerParams() if planner_params is None
                       else planner_params)
-    pi_params = PIParams() if pi_params is None else pi_params
     builder = DiagramBuilder()
+    if isinstance(planner_params, PrecisePlannerParams):
+        planner = builder.AddNamedSystem(
+            "planner", PrecisePlanner(plate, goal, planner_params))
+        for name in CONTROLLER_INPUTS:
+            builder.ExportInput(planner.GetInputPort(name), name)
+        for name in CONTROLLER_OUTPUTS + (STAGE,):
+            builder.ExportOutput(planner.GetOutputPort(name), name)
+        diagram = builder.Build()
+        diagram.set_name("controller")
+        return diagram
+    pi_params = PIParams() if pi_params is None else pi_params
     planner = builder.AddNamedSystem(
         "planner", StagePlanner(plate, goal, planner_params))
     pi = builder.AddNamedSystem("pi", PIController(

@@ -425,3 +425,33 @@ def is_near_rotation(q_r, theta_e, params: LimitSurfaceParams):
     offset = centre - np.asarray(params.pressure_centre)
     with np.errstate(invalid="ignore"):
         return np.hypot(offset[..., 0], offset[..., 1]) < params.pad_radius
+
+
+def swept_area(points) -> float:
+    """The signed area, m^2, that the path ``points`` ((n, 2), m, in the
+    plate frame) sweeps about the centre of mass (the origin):
+    sum of (p_i x p_{i+1}) / 2, positive counter-clockwise."""
+    p = np.asarray(points, dtype=float)
+    return float(0.5 * np.sum(p[:-1, 0] * p[1:, 1] - p[:-1, 1] * p[1:, 0]))
+
+
+def swept_area_turn(area: float, params: LimitSurfaceParams) -> float:
+    """The swept-area rule of the isotropic model: while the plate slides,
+    its relative angle phi changes by -2 A / (r c)^2, A the signed area
+    (m^2, :func:`swept_area`) that the pressure centre sweeps about the
+    centre of mass in the plate frame -- for any path, tilt or speed.
+    (The pressure centre moves across the plate along gravity's negative,
+    at the rate the plate slides, and the plate turns by d / (r c)^2 per
+    metre of that slide, d the lever arm: the areal rate is -d / 2 per
+    metre.)  Returns the change of phi, rad."""
+    return -2.0 * float(area) / params.torsion_radius ** 2
+
+
+def pressure_centre_path(path, params: LimitSurfaceParams) -> np.ndarray:
+    """The pressure centre C's positions in the plate frame, (n, 2), m,
+    along a path of finger poses q_r ((n, 3)): p_r + R(phi) C_E."""
+    q = np.asarray(path, dtype=float)
+    cx, cy = params.pressure_centre
+    c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
+    return np.stack([q[:, 0] + c * cx - s * cy, q[:, 1] + s * cx + c * cy],
+                    axis=-1)

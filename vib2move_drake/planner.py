@@ -92,8 +92,12 @@ ANGLE_COMMAND = "angle_command"
 
 
 @dataclasses.dataclass
-class PlannerParams:
-    """The planner's settings (SI: m, rad, s).
+class BasePlannerParams:
+    """The planner's settings (SI: m, rad, s): every field of the paper's
+    :class:`PlannerParams`; the precise planner's
+    :class:`~vib2move_drake.precise_planner.PrecisePlannerParams` extends
+    them.  (Two sibling classes, not one subclassing the other, so a
+    scenario's ``planner: !PlannerParams`` tag can choose between them.)
 
     A plain mutable dataclass (a scenario's ``planner:`` section is one,
     filled by ``yaml_load_typed``); :class:`StagePlanner` calls
@@ -214,7 +218,7 @@ class PlannerParams:
     drift_iterations: int = 3
     drift_max_compensation: float = 0.015
 
-    def validate(self) -> "PlannerParams":
+    def validate(self) -> "BasePlannerParams":
         """Returns self; ValueError naming the first field out of its range
         (the model's fields included)."""
         if not isinstance(self.model, LimitSurfaceParams):
@@ -272,6 +276,12 @@ class PlannerParams:
         check_range("drift_max_compensation", self.drift_max_compensation,
                     0.0, 0.1, "m")
         return self
+
+
+@dataclasses.dataclass
+class PlannerParams(BasePlannerParams):
+    """The paper's planner (:class:`StagePlanner` with the PI): the fields
+    and defaults of :class:`BasePlannerParams`."""
 
 
 def _check_int(name: str, value, low: int, high: int) -> int:
@@ -598,7 +608,12 @@ def check_goal(plate: PlateSpec, start, goal, params: PlannerParams):
     stage 2 from the centre, stage 3 at the goal) inside [angle_min,
     angle_max], at least ``angle_margin`` from its ends; and, when stage 3 must turn the plate, a lever arm of at
     least :func:`min_lever_arm` between goal point and centre of mass.
+    A :class:`~vib2move_drake.precise_planner.PrecisePlannerParams` gets
+    that planner's own check instead.
     """
+    from vib2move_drake import precise_planner       # (imports this module)
+    if isinstance(params, precise_planner.PrecisePlannerParams):
+        return precise_planner.check_goal(plate, start, goal, params)
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
     for name, q in (("start", start), ("goal", goal)):

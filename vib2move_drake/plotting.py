@@ -24,25 +24,56 @@ def plate_in_gripper(q_r):
     return p, -q_r[..., 2]
 
 
-def plot_predicted_path(path, theta_e, params, plate, filename, drawn=6):
+#: Step labels closer than this to one already drawn are left out, mm.
+LABEL_GAP_MM = 4.0
+
+
+def pad_left_plate_at(path, params, plate):
+    """The first step index at which the pad (radius ``params.pad_radius``)
+    overhangs ``plate``'s edge along ``path`` ((n, 3) finger-in-plate
+    poses), or None when it stays on the plate throughout."""
+    off = np.asarray(plate.pad_margin(np.asarray(path, dtype=float),
+                                      params.pad_radius)) < 0
+    return int(np.argmax(off)) if off.any() else None
+
+
+def plot_predicted_path(path, theta_e, params, plate, filename, drawn=6,
+                        stopped="auto", step_mm=None):
     """The paper's Fig. 5: the plate's path in the gripper frame E.
 
-    ``path`` is (n, 3) finger-in-plate poses (m, rad).  The plate outline is
-    drawn at ``drawn`` steps, the centre of mass's path as a line; steps in
-    which the plate pivots (instantaneous centre under the pad) are shaded in
-    one colour, translating steps in another.  Axes in mm.
+    ``path`` is (n, 3) finger-in-plate poses (m, rad), entry 0 the start
+    (limit_surface.predict_path).  ``stopped``: the step at which the pad
+    left the plate (the path stays put from there), None when it did not,
+    "auto" to find it from ``plate``.  The plate outline is drawn at
+    ``drawn`` steps up to the last one made, each labelled with its step
+    (labels closer than LABEL_GAP_MM to a drawn one are left out), the
+    centre of mass's path as a line; steps in which the plate pivots
+    (instantaneous centre under the pad) in one colour, translating steps
+    in another, and the legend names only the phases present.  The caption
+    says how many steps were made and whether the pad left the plate.
+    ``step_mm``: the step length for the caption.  Axes in mm.  Returns
+    {"labels": steps labelled, "caption": text, "legend": entries}.
     """
     path = np.asarray(path, dtype=float)
+    if isinstance(stopped, str):
+        stopped = pad_left_plate_at(path, params, plate)
+    asked = len(path) - 1
+    last = asked if stopped is None else int(stopped)
+    path = path[:last + 1]             # past the stop the plate stays put
     rotating = np.asarray(limit_surface.is_near_rotation(
-        path, np.full(len(path), theta_e), params))
+        path, np.full(len(path), theta_e), params), dtype=bool).reshape(-1)
     centre, angle = plate_in_gripper(path)
-    fig, ax = plt.subplots(figsize=(6, 6))
-    for i in np.unique(np.linspace(0, len(path) - 1, drawn).astype(int)):
+    fig, ax = plt.subplots(figsize=(6, 6.4))
+    shown = np.unique(np.linspace(0, last, drawn).round().astype(int))
+    for i in shown:
         c, s = np.cos(angle[i]), np.sin(angle[i])
         corners = plate.outline() @ np.array([[c, s], [-s, c]]) + centre[i]
         colour = ROTATION_COLOUR if rotating[i] else TRANSLATION_COLOUR
         ax.add_patch(Polygon(corners * 1e3, closed=True, alpha=0.15,
                              facecolor=colour, edgecolor=colour))
+    labels = step_labels(centre[shown] * 1e3, shown)
+    for i in labels:
+        colour = ROTATION_COLOUR if rotating[i] else TRANSLATION_COLOUR
         ax.annotate(str(i), centre[i] * 1e3, fontsize=7, color=colour)
     for i in range(len(path) - 1):
         colour = ROTATION_COLOUR if rotating[i] else TRANSLATION_COLOUR
@@ -53,19 +84,51 @@ def plot_predicted_path(path, theta_e, params, plate, filename, drawn=6):
     gravity = np.array([-np.sin(theta_e), -np.cos(theta_e)]) * 20.0
     ax.annotate("", xy=gravity, xytext=(0, 0),
                 arrowprops=dict(arrowstyle="->", color="k"))
-    ax.plot([], [], color=ROTATION_COLOUR, lw=6, alpha=0.5,
-            label="near rotation")
-    ax.plot([], [], color=TRANSLATION_COLOUR, lw=6, alpha=0.5,
-            label="translation")
+    phases = rotating[:-1] if len(path) > 1 else rotating
+    if phases.any():
+        ax.plot([], [], color=ROTATION_COLOUR, lw=6, alpha=0.5,
+                label="near rotation")
+    if (~phases).any():
+        ax.plot([], [], color=TRANSLATION_COLOUR, lw=6, alpha=0.5,
+                label="translation")
     ax.set_aspect("equal")
     ax.autoscale_view()
     ax.set_xlabel("x in gripper frame (mm)")
     ax.set_ylabel("y in gripper frame (mm)")
     ax.set_title(f"Predicted sliding, gripper at {np.degrees(theta_e):.0f} deg"
                  f" (arrow: gravity)")
-    ax.legend(loc="best", fontsize=8)
+    legend = ax.legend(loc="best", fontsize=8)
+    caption = predicted_path_caption(asked, stopped, step_mm)
+    fig.text(0.5, 0.01, caption, ha="center", va="bottom", fontsize=9)
     fig.savefig(filename, dpi=120, bbox_inches="tight")
     plt.close(fig)
+    return {"labels": labels, "caption": caption,
+            "legend": [t.get_text() for t in legend.get_texts()]}
+
+
+def step_labels(points_mm, steps, gap_mm: float = LABEL_GAP_MM):
+    """The steps to label among ``steps`` drawn at ``points_mm`` ((n, 2)):
+    the first and the last, then the others in order, each only if it is
+    at least ``gap_mm`` from every label kept (no pile of labels where the
+    plate hardly moves)."""
+    points = np.asarray(points_mm, dtype=float)
+    order = [0, len(steps) - 1] + list(range(1, len(steps) - 1))
+    kept = []
+    for k in dict.fromkeys(order):
+        if all(np.hypot(*(points[k] - points[j])) >= gap_mm for j in kept):
+            kept.append(k)
+    return [int(steps[k]) for k in sorted(kept)]
+
+
+def predicted_path_caption(asked, stopped, step_mm=None) -> str:
+    """The caption of plot_predicted_path: how many of the ``asked`` steps
+    were made, and where the pad left the plate (``stopped``, a step, or
+    None)."""
+    of = f" of {step_mm:g} mm" if step_mm is not None else ""
+    if stopped is None:
+        return f"{asked} steps{of}; the pad stays on the plate"
+    return (f"the pad left the plate at step {stopped} of {asked}: "
+            f"{stopped} steps{of} made, the path stops there")
 
 
 STAGE_COLOURS = {1: "tab:green", 2: "tab:blue", 3: "tab:orange"}

@@ -12,10 +12,12 @@ Units: SI (m, rad, s); planar poses (x, y, theta) in the working plane P.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import zipfile
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
@@ -29,7 +31,11 @@ from vib2move_drake.robot.systems import (IIWA_POSITION_COMMAND,
                                           PlanarPoseToJoints)
 from vib2move_drake.robot.visualizer import (add_meshcat_view, export_html,
                                              start_recording)
-from vib2move_drake.scenario import Scenario, load_scenario
+from vib2move_drake.robot.config import RobotConfig
+from vib2move_drake.scenario import Scenario, load_scenario, validate
+
+#: Warnings of the replay (a recording's scenario of another version).
+_LOG = logging.getLogger("vib2move.replay")
 
 #: Version of the .npz layout written by Recording.save.
 FORMAT_VERSION = 1
@@ -263,14 +269,22 @@ def plate_pose_in_scene(scene, context):
 
 # Replay --------------------------------------------------------------------
 
+#: How long a replay holds the recording's last sample, s: the final state
+#: (the "done" or "failed" lamp, the plate where it ended) stays on screen,
+#: and is the last stretch of an HTML replay.
+FINAL_HOLD = 1.0
+
+
 @dataclasses.dataclass
 class ReplayDiagram:
     """What build_replay_diagram made: the Diagram, its scene, the overlay
-    (None without Meshcat) and the recording's end time, s."""
+    (None without Meshcat), the replay's end time (s: the recording's
+    duration and the final hold) and the recording's own duration, s."""
     diagram: object
     scene: object
     overlay: object
     end_time: float
+    recording_end: float = 0.0
 
 
 def _distinct_times(recording):
@@ -298,29 +312,66 @@ def joints_for(recording, robot_config):
 
 
 def scenario_of(recording):
-    """The Scenario in ``recording.scenario_yaml`` (defaults when empty)."""
-    if not recording.scenario_yaml.strip():
+    """The Scenario in ``recording.scenario_yaml`` (defaults when empty).
+
+    A recording outlives the schema it was written with: when its scenario
+    no longer loads (a field renamed or removed since), the fields this
+    version knows are read and the rest ignored -- the whole scenario if it
+    can be, else its ``robot`` section alone (all a replay needs: the
+    plane and the arm) -- with a warning on the ``vib2move.replay``
+    logger."""
+    text = recording.scenario_yaml
+    if not text.strip():
         return Scenario()
-    return load_scenario(data=recording.scenario_yaml)
+    try:
+        return load_scenario(data=text)
+    except ValueError as error:
+        problem = error
+    try:
+        scenario = validate(yaml_load_typed(
+            schema=Scenario, data=text, defaults=Scenario(),
+            allow_yaml_with_no_schema=True))
+        kept = "the fields this version knows"
+    except Exception:   # RuntimeError, ValueError, TypeError from the loader
+        scenario = Scenario()
+        try:
+            scenario.robot = yaml_load_typed(
+                schema=RobotConfig, data=text, child_name="robot",
+                defaults=RobotConfig(),
+                allow_yaml_with_no_schema=True).validate()
+            kept = "its robot section"
+        except Exception:
+            kept = "nothing of it (the default cell)"
+    _LOG.warning("the recording's scenario does not load with this version "
+                 "(%s); replaying with %s", problem, kept)
+    return scenario
 
 
-def build_replay_diagram(recording: Recording, meshcat=None
-                         ) -> ReplayDiagram:
+def build_replay_diagram(recording: Recording, meshcat=None, *,
+                         final_hold: float = FINAL_HOLD) -> ReplayDiagram:
     """A Diagram that plays ``recording`` into the robot scene (and, with
     ``meshcat``, draws it): trajectory sources -- first-order hold for the
     poses and joints, zero-order hold for vibration and stage -- feed
     add_view, with the time shifted so that the first sample is at 0 s.  No
     plate model, planner or IK runs (IK only for a recording without
-    joints).  ValueError for a recording with fewer than 2 samples.
+    joints).  The last sample is held for ``final_hold`` s past the
+    recording's end (its zero-order holds show the last sample's stage
+    from the recording's end on, not the one before).  ValueError for a
+    recording with fewer than 2 samples.
     """
     index = _distinct_times(recording)
     if len(index) < 2:
         raise ValueError(
             f"recording has {len(index)} distinct sample time(s); a replay "
             "needs at least 2")
+    if not final_hold > 0.0:
+        raise ValueError(f"final_hold = {final_hold!r} s must be > 0")
     scenario = scenario_of(recording)
     robot = scenario.robot.validate()
     t = recording.t[index] - recording.t[index[0]]   # replay from 0 s
+    end = float(t[-1])
+    t = np.append(t, end + final_hold)
+    index = np.append(index, index[-1])              # the last sample, held
     joints = joints_for(recording, robot)[index]
     builder = DiagramBuilder()
 
@@ -344,12 +395,14 @@ def build_replay_diagram(recording: Recording, meshcat=None
         pressure_centre=recording.pressure_centre, **ports)
     diagram = builder.Build()
     diagram.set_name("replay")
-    return ReplayDiagram(diagram, scene, overlay, float(t[-1]))
+    return ReplayDiagram(diagram, scene, overlay, float(t[-1]), end)
 
 
 def replay(recording: Recording, meshcat=None, html=None,
            realtime_rate: float | None = None) -> int | None:
-    """Shows ``recording`` in Meshcat without simulating the plate.
+    """Shows ``recording`` in Meshcat without simulating the plate, in the
+    default view (robot.visualizer.set_camera), ending on its last sample
+    (the final stage's lamp) held for FINAL_HOLD s.
 
     ``meshcat``: a pydrake.geometry.Meshcat to draw in live (at
     ``realtime_rate``, default 1 with a Meshcat, as fast as possible when

@@ -35,7 +35,6 @@ from vib2move_drake import ports
 from vib2move_drake.controller import build_controller
 from vib2move_drake.devices import messages
 from vib2move_drake.hardware import log as runlog
-from vib2move_drake.hardware.lcm_systems import send_vibration_off
 from vib2move_drake.hardware.station import (DrakeSignalPublisher,
                                              startup_error)
 from vib2move_drake.limit_surface import finger_in_object
@@ -61,15 +60,24 @@ HORIZON_MARGIN = 5.0
 class RunResult:
     """The outcome of one run.
 
-    station: "sim", "loopback" or "hardware".  final_error_mm: the finger's
-    distance from the goal point in the plate, mm; final_error_deg:
-    |phi - phi_g|, degrees; both of ``scored_on`` ("true pose" for
-    simulated plates, "measured pose" on hardware).  stages: the stages
-    entered, each {"stage", "t_s", "pulses"} (time entered, pulses used
-    before).  vibration_off: the vibration command was off at the end.
-    path: (n, 5) rows (t s, x m, y m, phi rad, stage) of the true q_r, when
-    recorded; recording: the run's Recording, when recorded; log_path: the
-    .npz or .lcmlog written, if any.
+    station: "sim", "loopback" or "hardware".  success: the goal was met:
+    every stage finished (``all_stages_finished``: the planner reached
+    DONE, nothing stopped the run) and the final pose is within the
+    planner's tolerances of the goal, the finger within ``planner.r_error``
+    of the goal point and the angle within ``planner.angle_tolerance``.
+    final_error_mm: the finger's distance from the goal point in the plate,
+    mm; final_error_deg: |phi - phi_g|, degrees; both of ``scored_on``
+    ("true pose" for simulated plates, "measured pose" on hardware).
+    stages: the stages entered, each {"stage", "t_s", "pulses"} (time
+    entered, pulses used before).  vibration_off: the vibration command was
+    off at the end.  interrupted: why a stop request (SIGINT, SIGTERM)
+    ended the run, else None.  rejected: {channel: {kind: count}} of the
+    messages an LCM station did not use (hardware.lcm_systems.REJECT_KINDS;
+    {} when none); relay_off: whether the relay confirmed off at the end
+    (LCM stations; None for the simulated one).  path: (n, 5) rows (t s, x
+    m, y m, phi rad, stage) of the true q_r, when recorded; recording: the
+    run's Recording, when recorded; log_path: the .npz or .lcmlog written,
+    if any.
     """
     station: str
     success: bool
@@ -86,15 +94,37 @@ class RunResult:
     log_path: str | None = None
     path: np.ndarray | None = None
     recording: Recording | None = None
+    all_stages_finished: bool = False
+    interrupted: str | None = None
+    rejected: dict = dataclasses.field(default_factory=dict)
+    relay_off: bool | None = None
 
     def summary(self) -> dict:
-        """The JSON fields of ``vib2move sim --json`` / ``run --json``."""
-        return {"station": self.station, "success": self.success,
-                "final_error_mm": self.final_error_mm,
-                "final_error_deg": self.final_error_deg,
-                "scored_on": self.scored_on, "pulses": self.pulses,
-                "sim_time_s": self.sim_time_s, "stages": self.stages,
-                "reason": self.reason, "log": self.log_path}
+        """The JSON fields of ``vib2move sim --json`` / ``run --json``
+        (LCM stations add ``rejected`` and ``relay_off``; an interrupted
+        run adds ``interrupted``)."""
+        out = {"station": self.station, "success": self.success,
+               "all_stages_finished": self.all_stages_finished,
+               "final_error_mm": self.final_error_mm,
+               "final_error_deg": self.final_error_deg,
+               "scored_on": self.scored_on, "pulses": self.pulses,
+               "sim_time_s": self.sim_time_s, "stages": self.stages,
+               "reason": self.reason, "log": self.log_path}
+        if self.station != "sim":
+            out["rejected"] = self.rejected
+            out["relay_off"] = self.relay_off
+        if self.interrupted is not None:
+            out["interrupted"] = self.interrupted
+        return out
+
+
+def goal_met(scenario, error_mm: float, error_deg: float) -> bool:
+    """Whether final errors (mm, degrees) are within the tolerances of
+    ``scenario.planner`` (its ``r_error``, m, and ``angle_tolerance``,
+    rad: every planner has both)."""
+    planner = scenario.planner
+    return (error_mm <= planner.r_error * 1e3 + 1e-9
+            and error_deg <= math.degrees(planner.angle_tolerance) + 1e-9)
 
 
 class VibrationGate(LeafSystem):
@@ -315,30 +345,44 @@ def _publish_run_info(lcm, scenario):
 
 def _final_q_r(station, context):
     """(q_r, scored_on) at the end: the truth when known, else the
-    measured poses."""
+    measured poses; NaN when the station cannot say (an error left it
+    unable to compute them)."""
     station_context = station.GetMyContextFromRoot(context)
-    if station.has_truth:
-        return (station.GetOutputPort(ports.FINGER_IN_OBJECT_TRUE).Eval(
-            station_context), "true pose")
-    return finger_in_object(
-        station.GetOutputPort(ports.GRIPPER_POSE_MEASURED).Eval(
-            station_context),
-        station.GetOutputPort(ports.OBJECT_POSE_MEASURED).Eval(
-            station_context)), "measured pose"
+    try:
+        if station.has_truth:
+            return (station.GetOutputPort(ports.FINGER_IN_OBJECT_TRUE).Eval(
+                station_context), "true pose")
+        return finger_in_object(
+            station.GetOutputPort(ports.GRIPPER_POSE_MEASURED).Eval(
+                station_context),
+            station.GetOutputPort(ports.OBJECT_POSE_MEASURED).Eval(
+                station_context)), "measured pose"
+    except Exception:      # (the original error is what the run reports)
+        return np.full(3, np.nan), ("true pose" if station.has_truth
+                                    else "measured pose")
+
+
+class RunInputError(ValueError):
+    """A run refused before anything ran (the goal, the scenario): bad
+    input, as opposed to an error that stopped a running run."""
+
+
+#: s of station time between checks of a run's ``stop_requested``.
+STOP_CHECK_PERIOD = 0.1
 
 
 def run_reconfiguration(scenario, *, variation=None, lcm=None,
                         log_path=None, record: bool = False,
                         record_path: bool = False, meshcat=None,
                         html_path=None, realtime_rate: float | None = None,
-                        progress=None) -> RunResult:
+                        progress=None, stop_requested=None) -> RunResult:
     """Runs one reconfiguration of ``scenario`` on the station it names
     until the planner is done or failed (it fails itself after
     ``planner.time_budget`` s).
 
-    The goal is checked first (ValueError naming the failed condition,
-    before anything moves).  ``log_path``: a ``.npz`` Recording for the
-    simulated station, a ``.lcmlog`` of the whole bus for LCM stations
+    The goal and the scenario are checked first (RunInputError, a
+    ValueError naming the failed condition, before anything moves).
+    ``log_path``: a ``.npz`` Recording for the simulated station, a ``.lcmlog`` of the whole bus for LCM stations
     (stamped with station time on the loopback, the wall clock on
     hardware).  ``record`` keeps the Recording in the result (simulated
     plates); ``record_path`` the true path.  ``meshcat`` draws the run live;
@@ -346,28 +390,39 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
     is made if none is given).  Real-time rate: ``realtime_rate``, else 1
     with a live Meshcat, else ``scenario.simulator``'s; the hardware
     station always runs at 1.  ``progress(t, stage)`` is called about every
-    0.5 s of station time.
+    0.5 s of station time.  ``stop_requested()`` (e.g. a signal handler's
+    flag) is asked before the start and every STOP_CHECK_PERIOD s of
+    station time; a reason it returns (e.g. "SIGTERM") ends the run as
+    interrupted (``RunResult.interrupted``), stopped like any other.
 
     An unreachable gripper pose ends the run as failed, with the reason;
-    any other error or Ctrl-C propagates.  In every case the vibration is
-    switched off (gate, and an explicit off command on LCM), the LCM log
-    closed and the .npz / HTML recorded so far written (in ``finally``).
+    any other error or KeyboardInterrupt propagates.  In every case the
+    vibration is switched off (gate; on LCM an explicit off command, and
+    the relay's off status awaited and recorded), the LCM log closed and
+    the .npz / HTML recorded so far written (in ``finally``).
     """
     wall = time.perf_counter()
     kind = type(scenario.station).__name__
-    plate = get_plate(scenario.task.object_id)
-    goal = np.asarray(scenario.task.goal, dtype=float)
-    check_goal(plate, scenario.task.start, goal, scenario.planner.validate())
-    live = meshcat is not None
-    if html_path is not None and meshcat is None:
-        meshcat = Meshcat()
-    lcm_station = kind != "SimStation"
-    record = record or (log_path is not None and not lcm_station)
-    built = build_run_diagram(
-        scenario, variation=variation, lcm=lcm,
-        path_period=scenario.planner.update_period if record_path else None,
-        recording_period=RECORDING_PERIOD if record else None,
-        meshcat=meshcat)
+    try:
+        plate = get_plate(scenario.task.object_id)
+        goal = np.asarray(scenario.task.goal, dtype=float)
+        check_goal(plate, scenario.task.start, goal,
+                   scenario.planner.validate())
+        live = meshcat is not None
+        if html_path is not None and meshcat is None:
+            meshcat = Meshcat()
+        lcm_station = kind != "SimStation"
+        record = record or (log_path is not None and not lcm_station)
+        built = build_run_diagram(
+            scenario, variation=variation, lcm=lcm,
+            path_period=(scenario.planner.update_period if record_path
+                         else None),
+            recording_period=RECORDING_PERIOD if record else None,
+            meshcat=meshcat)
+    except RunInputError:
+        raise
+    except ValueError as error:    # before anything ran: the input's fault
+        raise RunInputError(str(error)) from error
     diagram, station, controller = built.diagram, built.station, \
         built.controller
     simulator = Simulator(diagram)
@@ -382,9 +437,12 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
     if html_path is not None:
         start_recording(meshcat)
     recorder = None
-    stopped = None          # why an error stopped the run early
+    stopped = None          # why an error or a stop request ended the run
+    interrupted = None
     started = False
     recording = None
+    relay_off = None
+    asked = stop_requested or (lambda: None)
     try:
         if station.lcm is not None:
             if log_path is not None:
@@ -393,15 +451,19 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
                     clock=time.time if station.kind == "hardware"
                     else context.get_time)
             _publish_run_info(station.lcm, scenario)
-        station.prepare(context)
-        try:
-            simulator.Initialize()
-        except RuntimeError as error:
-            raise startup_error(error, station.hardware_config) from error
-        started = True
+        interrupted = asked()
+        if interrupted is None:
+            station.prepare(context)
+            try:
+                simulator.Initialize()
+            except RuntimeError as error:
+                raise startup_error(error, station.hardware_config) \
+                    from error
+            started = True
         horizon = scenario.planner.time_budget + HORIZON_MARGIN
-        step = 0.5 if progress else horizon
-        while context.get_time() < horizon:
+        step = min(0.5 if progress else horizon,
+                   STOP_CHECK_PERIOD if stop_requested else horizon)
+        while interrupted is None and context.get_time() < horizon:
             status = simulator.AdvanceTo(min(horizon,
                                              context.get_time() + step))
             if progress:
@@ -409,6 +471,10 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
                     controller.GetMyContextFromRoot(context))[0]))
             if status.reason() == TERMINATED:
                 break
+            interrupted = asked()
+        if interrupted is not None:
+            stopped = (f"interrupted at t = {context.get_time():.2f} s "
+                       f"({interrupted})")
     except UnreachablePoseError as error:
         stopped = f"arm: {error}"
     except KeyboardInterrupt as stop:
@@ -424,13 +490,25 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
             built.gate.switch_off(built.gate.GetMyMutableContextFromRoot(
                 context))
         stage, reason, pulses, stages = planner_outcome(controller, context)
+        finished = stage == Stage.DONE and stopped is None
         if stopped is None and stage not in (Stage.DONE, Stage.FAILED):
             reason = f"stopped in stage {stage.name.lower()}"
         reason = stopped or reason or "goal reached"
-        success = stage == Stage.DONE and stopped is None
+        q_r, scored_on = _final_q_r(station, context)
+        error_mm, error_deg = goal_errors(q_r, goal)
+        success = finished and goal_met(scenario, error_mm, error_deg)
+        if finished and not success:
+            reason = (f"{reason}; but the goal is not met: "
+                      f"{error_mm:.1f} mm, {error_deg:.1f} deg from it "
+                      f"({scored_on}; r_error "
+                      f"{scenario.planner.r_error * 1e3:g} mm, "
+                      f"angle_tolerance "
+                      f"{math.degrees(scenario.planner.angle_tolerance):g}"
+                      f" deg)")
+        rejected = station.rejected(context) if station.lcm else {}
         if station.lcm is not None:
-            _stop_lcm_station(station, built, context, started, success,
-                              reason)
+            relay_off = _stop_lcm_station(station, built, context, started,
+                                          success, reason, rejected)
         if recorder is not None:
             recorder.close()
         if meshcat is not None:    # draw the last state
@@ -441,10 +519,8 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
                 recording.save(log_path)
         if html_path is not None:
             export_html(meshcat, html_path)
-    q_r, scored_on = _final_q_r(station, context)
     vibrating = controller.GetOutputPort(ports.VIBRATION_COMMAND).Eval(
         controller.GetMyContextFromRoot(context))[0] > 0.5
-    error_mm, error_deg = goal_errors(q_r, goal)
     return RunResult(
         station=station.kind, success=success, reason=reason,
         final_error_mm=error_mm, final_error_deg=error_deg,
@@ -456,21 +532,27 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
         log_path=str(log_path) if log_path is not None else None,
         path=(logged_path(built.loggers, context)
               if "finger" in built.loggers else None),
-        recording=recording)
+        recording=recording, all_stages_finished=finished,
+        interrupted=interrupted, rejected=rejected, relay_off=relay_off)
 
 
-def _stop_lcm_station(station, built, context, started, success, reason):
-    """The LCM side of every stop: an explicit vibration off, the final
-    stage (the planner stops the run before its periodic stage message of
-    DONE / FAILED would go out) and the run's end."""
+def _stop_lcm_station(station, built, context, started, success, reason,
+                      rejected):
+    """The LCM side of every stop: an explicit vibration off and the
+    relay's off status awaited (Station.stop), the final stage (the planner
+    stops the run before its periodic stage message of DONE / FAILED would
+    go out), what was rejected and the run's end.  Returns whether the
+    relay confirmed off."""
     lcm, now = station.lcm, context.get_time()
-    send_vibration_off(lcm, station.hardware_config, now)
-    lcm.HandleSubscriptions(0)
+    relay_off = station.stop(context, wait=started)
     if started:
         stage = built.stage_port.Eval(
             built.controller.GetMyContextFromRoot(context))[0]
         lcm.Publish(runlog.STAGE_CHANNEL, messages.encode_drake_signal(
             [stage], runlog.STAGE_COORDS, int(round(now * 1000))))
+    lcm.Publish(runlog.RUN_REJECTED_CHANNEL,
+                runlog.encode_rejected(rejected, now))
     lcm.Publish(runlog.RUN_END_CHANNEL,
                 runlog.encode_run_end(success, reason, now))
     lcm.HandleSubscriptions(0)
+    return relay_off

@@ -26,8 +26,10 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from vib2move_drake.controller import PIParams
 from vib2move_drake.hardware.config import HardwareConfig
+from vib2move_drake.hardware.faults import FaultConfig
 from vib2move_drake.physics import PhysicsPlantParams
 from vib2move_drake.planner import PlannerParams
+from vib2move_drake.precise_planner import PrecisePlannerParams
 from vib2move_drake.resources import systems_dir
 from vib2move_drake.robot.config import RobotConfig
 from vib2move_drake.sim_station import (ActuatorConfig, LimitSurfacePlate,
@@ -68,7 +70,10 @@ class LoopbackStation:
     hardware station's side, ``plate`` and ``camera`` what the simulated
     drivers simulate (as in SimStation); ``devices`` which simulated
     drivers run (of "iiwa", "wsg", "relay", "tracker"; a missing one stays
-    silent, to rehearse a dead device)."""
+    silent, to rehearse a dead device); ``faults`` what goes wrong on the
+    channels they publish (vib2move_drake.hardware.faults.FaultConfig:
+    drop, stale, reorder, duplicate, corrupt, truncate, nan, jump, stop;
+    docs/hardware.md)."""
     interface: HardwareConfig = dataclasses.field(
         default_factory=HardwareConfig)
     devices: list[str] = dataclasses.field(
@@ -77,6 +82,7 @@ class LoopbackStation:
         dataclasses.field(default_factory=LimitSurfacePlate)
     camera: PoseSensorConfig = dataclasses.field(
         default_factory=PoseSensorConfig)
+    faults: list[FaultConfig] = dataclasses.field(default_factory=list)
 
 
 @dataclasses.dataclass
@@ -97,7 +103,9 @@ class Scenario:
     """One reconfiguration: every setting of the run diagram.
 
     ``seed`` fixes the simulated plate's differences, its step noise and the
-    camera noise.  ``planner`` (with its limit-surface ``model`` and
+    camera noise.  ``planner`` (the paper's ``!PlannerParams``, the default
+    until the precise planner beats it on the bench, or
+    ``!PrecisePlannerParams``; with its limit-surface ``model`` and
     ``time_budget``) and ``controller`` are the controller's; ``actuator``
     the gripper's planar rate limits (every station: the hardware station
     limits its command the same way); ``robot`` the arm and the working
@@ -107,7 +115,8 @@ class Scenario:
     """
     seed: int = 0
     task: TaskConfig = dataclasses.field(default_factory=TaskConfig)
-    planner: PlannerParams = dataclasses.field(default_factory=PlannerParams)
+    planner: typing.Union[PlannerParams, PrecisePlannerParams] = \
+        dataclasses.field(default_factory=PlannerParams)
     controller: PIParams = dataclasses.field(default_factory=PIParams)
     actuator: ActuatorConfig = dataclasses.field(
         default_factory=ActuatorConfig)

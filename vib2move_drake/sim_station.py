@@ -52,19 +52,80 @@ class ActuatorConfig:
 
 @dataclasses.dataclass
 class PoseSensorConfig:
-    """The plate-pose camera: Gaussian noise (std) on position, m, and angle,
-    rad; frame rate, Hz; latency from capture to output, s."""
+    """The plate-pose camera: white Gaussian noise (std) on position, m,
+    and angle, rad; frame rate, Hz; latency from capture to output, s; and
+    a correlated, pose-dependent error (``bias_*``).
+
+    A real tag tracker's error is partly a smooth function of where the
+    tag is (calibration, lens distortion, tag corners): two images of the
+    same pose share it, so averaging images does not remove it.  The
+    simulated camera adds to every image a bias b(q_o) that is a fixed,
+    seeded smooth random field of the true pose q_o = (x, y, theta): a sum
+    of ``bias_features`` random cosines (random Fourier features of a
+    Gaussian process with squared-exponential correlation), with RMS
+    ``bias_position`` m on x and y and ``bias_angle`` rad on theta, and
+    correlation lengths ``bias_length`` m in position and
+    ``bias_angle_length`` rad in angle.  ``bias_position = bias_angle = 0``
+    turns it off.
+    """
     position_noise: float = 0.001
     angle_noise: float = math.radians(0.5)
     rate: float = 30.0
     latency: float = 0.05
+    bias_position: float = 0.0005
+    bias_angle: float = math.radians(0.25)
+    bias_length: float = 0.02
+    bias_angle_length: float = 0.3
+    bias_features: int = 32
 
     def validate(self):
         check_range("position_noise", self.position_noise, 0.0, 0.1, "m")
         check_range("angle_noise", self.angle_noise, 0.0, 1.0, "rad")
         check_range("rate", self.rate, 0.1, 1000.0, "Hz")
         check_range("latency", self.latency, 0.0, 5.0, "s")
+        check_range("bias_position", self.bias_position, 0.0, 0.1, "m")
+        check_range("bias_angle", self.bias_angle, 0.0, 1.0, "rad")
+        check_range("bias_length", self.bias_length, 1e-4, 10.0, "m")
+        check_range("bias_angle_length", self.bias_angle_length, 1e-3,
+                    100.0, "rad")
+        check_range("bias_features", self.bias_features, 1, 4096)
+        if int(self.bias_features) != self.bias_features:
+            raise ValueError(f"bias_features must be a whole number, got "
+                             f"{self.bias_features!r}")
         return self
+
+
+class PoseBias:
+    """The camera's correlated error b(q_o) (:class:`PoseSensorConfig`):
+    a seeded smooth random field of the pose, (3,) m, m, rad.
+
+    b_i(q) = sigma_i sqrt(2 / K) sum_k cos(w_ik . s(q) + c_ik), with s(q) =
+    (x / bias_length, y / bias_length, theta / bias_angle_length), w_ik
+    standard normal and c_ik uniform in [0, 2 pi): over seeds, a Gaussian
+    process with variance sigma_i^2 and correlation exp(-|s - s'|^2 / 2).
+    """
+
+    def __init__(self, config: PoseSensorConfig, seed: int):
+        count = int(config.bias_features)
+        rng = np.random.default_rng([int(seed), 7])
+        self._w = rng.standard_normal((3, count, 3))
+        self._c = rng.uniform(0.0, 2.0 * math.pi, (3, count))
+        self._scale = np.array([1.0 / config.bias_length,
+                                1.0 / config.bias_length,
+                                1.0 / config.bias_angle_length])
+        self._sigma = np.array([config.bias_position, config.bias_position,
+                                config.bias_angle]) * math.sqrt(2.0 / count)
+        self._off = not np.any(self._sigma)
+
+    def __call__(self, q_o) -> np.ndarray:
+        """The bias at pose(s) q_o, shape (3,) or (n, 3)."""
+        q = np.asarray(q_o, dtype=float)
+        if self._off:
+            return np.zeros(q.shape)
+        s = q[..., None, :] * self._scale            # (..., 1, 3)
+        out = [np.cos((s * self._w[i]).sum(-1) + self._c[i]).sum(-1)
+               for i in range(3)]
+        return np.stack(out, axis=-1) * self._sigma
 
 
 @dataclasses.dataclass
@@ -176,7 +237,9 @@ class PoseSensor(LeafSystem):
     that image was taken (inf before the first one is out).
     Images are taken every 1 / ``rate`` s from t = 0 and come out
     ``latency`` s later.  The noise is a table drawn from ``seed``, indexed
-    by the image count (discrete state), so a seed fixes a run.
+    by the image count (discrete state), so a seed fixes a run.  Every
+    image also carries the correlated error :class:`PoseBias` of the true
+    pose (the same for the same pose; seeded by ``seed`` too).
     """
 
     def __init__(self, config: PoseSensorConfig, seed: int = 0,
@@ -190,6 +253,7 @@ class PoseSensor(LeafSystem):
         sigma = np.array([config.position_noise, config.position_noise,
                           config.angle_noise])
         self._noise = (rng.standard_normal((table_size, 3)) * sigma).tolist()
+        self._bias = PoseBias(config, seed)
         self._true = self.DeclareVectorInputPort(ports.OBJECT_POSE_TRUE, 3)
         # State: [image count, then per slot (x, y, theta, t_capture)].
         initial = np.zeros(1 + 4 * self._slots)
@@ -213,9 +277,11 @@ class PoseSensor(LeafSystem):
         out = discrete_state.get_mutable_vector(self._buffer)
         true = self._true.Eval(context)
         noise = self._noise[count % len(self._noise)]
+        bias = self._bias(true)
         out.SetAtIndex(0, count + 1)
         for i in range(3):
-            out.SetAtIndex(slot + i, float(true[i]) + noise[i])
+            out.SetAtIndex(slot + i, float(true[i]) + noise[i]
+                           + float(bias[i]))
         out.SetAtIndex(slot + 3, context.get_time())
         return EventStatus.Succeeded()
 

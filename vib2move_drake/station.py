@@ -27,7 +27,9 @@ from vib2move_drake import ports
 from vib2move_drake.hardware.loopback import build_loopback_drivers
 from vib2move_drake.hardware.station import (build_hardware_station,
                                              make_kinematics,
-                                             prepare_hardware_station)
+                                             prepare_hardware_station,
+                                             rejected_counts,
+                                             stop_hardware_station)
 from vib2move_drake.scenario import LoopbackStation, SimStation, validate
 from vib2move_drake.sim_station import build_sim_station
 
@@ -67,6 +69,28 @@ class Station(Diagram):
         prepare_hardware_station(inner, root_context, self.lcm,
                                  self.hardware_config, drivers=drivers)
 
+    def rejected(self, root_context) -> dict:
+        """{channel: {kind: count}} of the messages an LCM station's
+        receivers rejected so far (vib2move_drake.hardware.lcm_systems.
+        REJECT_KINDS); {} for the simulated station."""
+        if self.lcm is None:
+            return {}
+        return rejected_counts(self.GetSubsystemByName("hardware_station"),
+                               root_context)
+
+    def stop(self, root_context, *, wait: bool = True):
+        """The LCM side of a stop: vibration off sent and, with ``wait``,
+        the relay's off status awaited (the loopback's simulated relay
+        answers at once; a real one within its heartbeat timeout).  Returns
+        whether the relay confirmed off (None for the simulated station)."""
+        if self.lcm is None:
+            return None
+        drivers = (self.GetSubsystemByName("loopback_drivers")
+                   if self.kind == "loopback" else None)
+        return stop_hardware_station(root_context, self.lcm,
+                                     self.hardware_config, drivers=drivers,
+                                     wait=wait)
+
 
 def _export_all(builder, system, skip=()):
     for i in range(system.num_input_ports()):
@@ -95,10 +119,20 @@ def make_station(scenario, *, variation=None, lcm=None) -> Station:
         return Station(build_sim_station(scenario, variation=variation),
                        "sim")
     interface = config.interface
-    lcm = lcm or DrakeLcm(interface.lcm_url)
+    if lcm is None:
+        try:
+            lcm = DrakeLcm(interface.lcm_url)
+        except RuntimeError as error:
+            raise ValueError(
+                f"station.interface.lcm_url = {interface.lcm_url!r}: LCM "
+                f"cannot open it ({' '.join(str(error).split())})") from None
     kinematics = make_kinematics(scenario)
-    hardware = build_hardware_station(scenario, lcm, kinematics=kinematics)
-    if not isinstance(config, LoopbackStation):
+    loopback = isinstance(config, LoopbackStation)
+    hardware = build_hardware_station(
+        scenario, lcm, kinematics=kinematics,
+        # the simulated tracker stamps frames with station time
+        **({"plate_clock": None} if loopback else {}))
+    if not loopback:
         builder = DiagramBuilder()
         builder.AddNamedSystem("hardware_station", hardware)
         _export_all(builder, hardware)
@@ -109,7 +143,7 @@ def make_station(scenario, *, variation=None, lcm=None) -> Station:
     drivers = builder.AddNamedSystem("loopback_drivers",
                                      build_loopback_drivers(
         scenario, lcm, variation=variation, kinematics=kinematics,
-        devices=config.devices))
+        devices=config.devices, faults=config.faults))
     _export_all(builder, hardware)
     for name in (ports.OBJECT_POSE_TRUE, ports.FINGER_IN_OBJECT_TRUE):
         builder.ExportOutput(drivers.GetOutputPort(name), name)

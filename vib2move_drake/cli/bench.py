@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import json
 import os
+import re
 
-from vib2move_drake.cli.parsing import positive_int
 
 #: --plant's values: the simulated plates (the station's plate configs).
 PLANTS = ("limit_surface", "physics")
@@ -15,8 +15,14 @@ HELP = ("The paper's experiment in simulation: Table II (reconfigurations "
         "on the six plates) or, with --model, Table I (single pulses).")
 
 
+#: Accepted ranges of the integer options: (low, high).
+RANGES = {"trials": (1, 100000), "seed": (0, 2 ** 31 - 1),
+          "workers": (0, 1024), "recycle": (0, 100000),
+          "fit_pulses": (1, 100000), "identify": (0, 10000)}
+
+
 def add_arguments(parser):
-    parser.add_argument("--trials", type=positive_int, default=None,
+    parser.add_argument("--trials", type=int, default=None,
                         help="trials per plate (default 10); with --model "
                              "the number of pulses (default 1564)")
     parser.add_argument("--seed", type=int, default=0,
@@ -27,14 +33,33 @@ def add_arguments(parser):
     parser.add_argument("--json", action="store_true",
                         help="print the table as JSON")
     parser.add_argument("--out", metavar="DIR", default=None,
-                        help="write trials.csv, trials.json, "
-                             "fig10_errors.png and fig12_path.png here")
+                        help="stream each finished trial to "
+                             "DIR/trials.jsonl and trials.csv; at the end "
+                             "write trials.json, fig10_errors.png and "
+                             "fig12_path.png")
+    parser.add_argument("--resume", action="store_true",
+                        help="with --out: run only the trials missing from "
+                             "DIR/trials.jsonl (same scenario and seed)")
     parser.add_argument("--model", action="store_true",
                         help="Table I: the model's single-pulse error "
                              "against the perturbed plate")
-    parser.add_argument("--processes", type=positive_int,
-                        default=min(2, os.cpu_count() or 1),
-                        help="worker processes (default 2)")
+    parser.add_argument("--workers", "--processes", dest="workers",
+                        type=int, default=None, metavar="N",
+                        help="local Dask worker processes, one thread each "
+                             "(default: one per CPU, here "
+                             f"{os.cpu_count() or 1}); 0 runs everything in "
+                             "this process")
+    parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                        default=None,
+                        help="run on this Dask scheduler's workers instead "
+                             "of a local cluster (`dask scheduler` on one "
+                             "machine, `dask worker tcp://HOST:PORT` on "
+                             "others with the project installed)")
+    parser.add_argument("--recycle", type=int, default=None, metavar="N",
+                        help="a worker runs its trials in a child process "
+                             "replaced every N trials, so memory stays "
+                             "bounded (default 25; 0: in the worker "
+                             "itself)")
     parser.add_argument("--plates", default=None, metavar="1,2,...",
                         help="only these plate ids (default all six)")
     parser.add_argument("--scenario", metavar="NAME|FILE.yaml",
@@ -44,24 +69,67 @@ def add_arguments(parser):
     parser.add_argument("--scenario-text", metavar="YAML", default=None,
                         help="YAML applied on top of the scenario")
     parser.add_argument("--plant", choices=PLANTS, default=None,
-                        help="the simulated plate (sets plate.model; "
-                             "default the scenario's, limit_surface in "
-                             "systems/sim.yaml); physics is slow (~0.1x "
-                             "real time): with --model, --trials test "
-                             "pulses (default 120) after --fit-pulses")
+                        help="the simulated plate (default the "
+                             "scenario's, limit_surface in systems/sim.yaml"
+                             "); physics is slow (~0.16 simulated s per CPU "
+                             "s): with --model, --trials test pulses "
+                             "(default 120) after --fit-pulses")
     parser.add_argument("--robot", action="store_true",
                         help="keep the iiwa in the loop as the scenario "
                              "says; by default the bench drives the plate "
                              "with the planar gripper, 1.8x faster, since "
                              "the arm's kinematics change no planner "
                              "decision (tests/test_robot_station.py)")
-    parser.add_argument("--fit-pulses", type=positive_int, default=40,
+    parser.add_argument("--identify", type=int, default=0, metavar="N",
+                        help="physics plant: first fit the planner's model "
+                             "(c, and the slide speed per plate) to N "
+                             "single pulses per plate, then run the closed "
+                             "loop with it (default 0: the scenario's "
+                             "planner)")
+    parser.add_argument("--identify-goals-only", action="store_true",
+                        help="with --identify: keep the scenario's planner, "
+                             "only sample the goals the identified one "
+                             "accepts too (the 'before' of the same goals)")
+    parser.add_argument("--fit-pulses", type=int, default=40,
                         metavar="N",
                         help="--model --plant physics: pulses the slide "
                              "speed is fitted on (default 40)")
 
 
+def check_arguments(args):
+    """ValueError naming the first option out of its accepted range."""
+    for name, (low, high) in RANGES.items():
+        value = getattr(args, name)
+        if value is not None and not low <= value <= high:
+            raise ValueError(f"--{name.replace('_', '-')} = {value} is out "
+                             f"of range; accepted range is [{low}, {high}]")
+    if args.scheduler is not None and (
+            not re.match(r"^(tcp|tls|ws|wss|inproc)://[^\s:/]+(:\d+)?$",
+                         args.scheduler)):
+        raise ValueError(f"--scheduler = {args.scheduler!r}; accepted "
+                         f"form is tcp://HOST:PORT")
+    if args.scheduler is not None and args.workers is not None:
+        raise ValueError("--workers sizes the local cluster; with "
+                         "--scheduler the scheduler's workers run the bench")
+    if args.identify_goals_only and not args.identify:
+        raise ValueError("--identify-goals-only needs --identify N")
+    if args.resume and args.out is None:
+        raise ValueError("--resume needs --out DIR (the bench to finish)")
+    if args.model and (args.out is not None or args.resume
+                       or args.identify):
+        raise ValueError("--out, --resume and --identify apply to Table II "
+                         "(without --model)")
+
+
+def make_engine(args):
+    """The bench.Engine of --workers / --scheduler."""
+    from vib2move_drake import bench
+    return bench.Engine(workers=args.workers, scheduler=args.scheduler)
+
+
 def run(args) -> int:
+    check_arguments(args)
+    plate_ids = _plate_ids(args)
     # Drake is imported here: the parser must build without it (the Pi).
     from vib2move_drake import bench
     from vib2move_drake.physics import PhysicsPlantParams
@@ -87,11 +155,13 @@ def run(args) -> int:
         station.plate.variation.enabled = False
     if not args.robot:
         scenario.robot.enabled = False
+    engine = make_engine(args)
     if args.model and isinstance(station.plate, PhysicsPlantParams):
-        return _physics_model(scenario, args)
+        return _physics_model(scenario, args, engine, plate_ids)
     if args.model:
         pulses = args.trials or bench.PAPER_TABLE_I["pulses"]
-        result = bench.model_bench(scenario, pulses=pulses, seed=args.seed)
+        result = bench.model_bench(scenario, pulses=pulses, seed=args.seed,
+                                   engine=engine, progress=not args.json)
         if args.json:
             print(json.dumps(result))
         else:
@@ -109,54 +179,109 @@ def run(args) -> int:
                   f"position {paper['rmse_position_mm']} mm, orientation "
                   f"{paper['rmse_orientation_deg']} deg")
         return 0
-    plate_ids = _plate_ids(args)
-    result = bench.run_bench(
-        scenario, trials=args.trials or 10, seed=args.seed,
-        processes=args.processes, progress=not args.json,
-        out_dir=args.out, plate_ids=plate_ids)
+    recycle = bench.DEFAULT_RECYCLE if args.recycle is None else \
+        args.recycle
+    identified = None
+    with engine:
+        if args.identify:
+            if not isinstance(station.plate, PhysicsPlantParams):
+                raise ValueError("--identify fits the model to the physics "
+                                 "plant: use it with --plant physics")
+            identified = _identify(scenario, args, engine, plate_ids)
+        result = bench.run_bench(
+            scenario, trials=args.trials or 10, seed=args.seed,
+            engine=engine, recycle=recycle, progress=not args.json,
+            out_dir=args.out, resume=args.resume, plate_ids=plate_ids,
+            planner_by_plate=(None if args.identify_goals_only
+                              else identified),
+            goal_planners=identified)
+    spent = result["cost"]
     if args.json:
         print(json.dumps({"table": result["table"],
+                          "identified": identified,
                           "wall_time_s": result["wall_time_s"],
+                          "engine": result["engine"], "cost": spent,
+                          "ran": result["ran"],
                           "files": result["files"]}))
-    else:
-        print(bench.format_table_ii(result["table"],
-                                    bench.is_ideal(scenario)))
-        print(f"wall time {result['wall_time_s']:.1f} s on "
-              f"{args.processes} processes")
-        for name, path in result["files"].items():
-            print(f"wrote {name}: {path}")
+        return 0
+    print(bench.format_table_ii(result["table"], bench.is_ideal(scenario)))
+    print(f"wall time {result['wall_time_s']:.1f} s on {result['engine']} "
+          f"({result['ran']} trials run, "
+          f"{len(result['trials']) - result['ran']} resumed)")
+    print(f"cost: {spent['sim_time_s']:.0f} simulated s in "
+          f"{spent['cpu_time_s']:.0f} CPU s = {spent['sim_per_cpu']:.3g} "
+          f"simulated s per CPU s; expected wall time on N workers: " +
+          ", ".join(f"{n}: {bench.expected_wall_time(result['trials'], n):.0f}"
+                    f" s" for n in (1, 2, 8, 32)) +
+          f"; largest trial process {spent['max_rss_mb']:.0f} MB")
+    for name, path in result["files"].items():
+        print(f"wrote {name}: {path}")
     return 0
 
 
 def _plate_ids(args):
     """--plates as a list of plate ids (checked), or None."""
-    from vib2move_drake.plates import get_plate
-    if not args.plates:
+    from vib2move_drake.plates import load_plates
+    if args.plates is None:
         return None
+    known = sorted(load_plates())
     try:
         plate_ids = [int(v) for v in args.plates.split(",")]
     except ValueError:
-        raise ValueError(f"--plates must be ids like 1,2,3, got "
-                         f"{args.plates!r}") from None
+        raise ValueError(f"--plates = {args.plates!r}; accepted are plate "
+                         f"ids {known}, comma-separated, e.g. 1,2,3"
+                         ) from None
     for plate_id in plate_ids:
-        get_plate(plate_id)
+        if plate_id not in known:
+            raise ValueError(f"--plates: plate {plate_id} is out of range; "
+                             f"accepted plate ids are {known}")
+    if len(set(plate_ids)) != len(plate_ids):
+        raise ValueError(f"--plates = {args.plates!r} names a plate twice")
     return plate_ids
 
 
-def _physics_model(scenario, args) -> int:
+def _identify(scenario, args, engine, plate_ids) -> dict:
+    """--identify: the planner's c and per-plate slide speed fitted to the
+    physics plant; {plate_id: {"c", "slide_speed_estimate"}}."""
+    import math
+
+    from vib2move_drake.physics import identify_model
+    result = identify_model(
+        scenario.planner.model, plate_ids=plate_ids or range(1, 7),
+        pulses_per_plate=args.identify,
+        duration=scenario.planner.pulse_duration, seed=args.seed,
+        params=scenario.station.plate, engine=engine,
+        progress=not args.json)
+    if not args.json:
+        print(f"Identified on the physics plant ({args.identify} pulses per "
+              f"plate): c = {result['c']:g} (planner's "
+              f"{scenario.planner.model.c:g}); per plate: slide speed mm/s, "
+              f"RMSE mm / deg (no-motion baseline)")
+        for plate_id, fit in sorted(result["plates"].items()):
+            print(f"  plate {plate_id}: {fit['slide_speed'] * 1e3:6.2f} mm/s"
+                  f"  {fit['rmse_position'] * 1e3:.3f} mm "
+                  f"{math.degrees(fit['rmse_orientation']):.3f} deg "
+                  f"({fit['baseline'][0] * 1e3:.3f} mm "
+                  f"{math.degrees(fit['baseline'][1]):.3f} deg)")
+    return {plate_id: {"c": result["c"],
+                       "slide_speed_estimate": fit["slide_speed"]}
+            for plate_id, fit in result["plates"].items()}
+
+
+def _physics_model(scenario, args, engine, plate_ids) -> int:
     """Table I against the physics plant (--model --plant physics)."""
     import math
 
     from vib2move_drake import bench
     from vib2move_drake.physics import physics_table_i
 
-    plate_ids = _plate_ids(args) or range(1, 7)
+    plate_ids = plate_ids or range(1, 7)
     model = scenario.planner.model
     result = physics_table_i(
         model, plate_ids=plate_ids, pulses=args.trials or 120,
         fit_pulses=args.fit_pulses,
         duration=scenario.planner.pulse_duration, seed=args.seed,
-        params=scenario.station.plate, processes=args.processes,
+        params=scenario.station.plate, engine=engine,
         progress=not args.json)
     if args.json:
         print(json.dumps({k: v for k, v in result.items()}))
@@ -185,7 +310,8 @@ def _physics_model(scenario, args) -> int:
               f"{row['rmse_position'] * 1e3:>7.3f} "
               f"{math.degrees(row['rmse_orientation']):>7.3f} "
               f"{row['slide_speed'] * 1e3:>12.2f} ({row['fit_pulses']})")
-    print(f"  cost: {result['sim_per_wall']:.3f} simulated s per wall s per "
-          f"process (time step {result['time_step'] * 1e3:g} ms), "
-          f"{args.processes} processes")
+    print(f"  cost: {result['sim_per_cpu']:.3f} simulated s per CPU s of "
+          f"a worker (time step {result['time_step'] * 1e3:g} ms, pad mesh "
+          f"{scenario.station.plate.pad_resolution * 1e3:g} mm), on "
+          f"{engine.describe()}")
     return 0

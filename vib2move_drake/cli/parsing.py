@@ -43,10 +43,36 @@ def finite_float(text: str) -> float:
     return value
 
 
+#: The seeds accepted (what every seeded generator takes).
+SEED_RANGE = (0, 2 ** 31 - 1)
+
+
+def seed_int(text: str) -> int:
+    """Parses a seed: an integer in SEED_RANGE."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}")
+    low, high = SEED_RANGE
+    if not low <= value <= high:
+        raise argparse.ArgumentTypeError(
+            f"{value} is out of range; accepted range is [{low}, {high}]")
+    return value
+
+
+def plate_id(text: str) -> int:
+    """Parses a plate id (an integer; which ids exist is checked later)."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a plate id (an integer such as 1), got {text!r}")
+
+
 def add_task_arguments(parser, *, object_required: bool):
     """The task options every run command takes: --object, --goal, --start,
     --seed (read back by :func:`scenario_with_task`)."""
-    parser.add_argument("--object", type=int, required=object_required,
+    parser.add_argument("--object", type=plate_id, required=object_required,
                         default=None if object_required else 1, metavar="N",
                         help="plate id 1-6 from models/plates.yaml" + (
                             "" if object_required else " (default 1)"))
@@ -60,7 +86,7 @@ def add_task_arguments(parser, *, object_required: bool):
                              "(mm, mm, degrees; default the scenario's, "
                              "0,-40,0 in systems/sim.yaml). On hardware: "
                              "where the plate is actually held")
-    parser.add_argument("--seed", type=int, default=None,
+    parser.add_argument("--seed", type=seed_int, default=None,
                         help="seed of the simulated plate's differences, "
                              "step noise and camera noise (default the "
                              "scenario's)")
@@ -76,10 +102,22 @@ def scenario_with_task(args):
     from vib2move_drake.plates import get_plate
     from vib2move_drake.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario,
-                             text=getattr(args, "scenario_text", None))
+    text = getattr(args, "scenario_text", None)
+    try:
+        scenario = load_scenario(args.scenario, text=text)
+    except AssertionError as error:
+        # pydrake's yaml_load_typed asserts on some shapes (a mapping where
+        # a list goes): still bad input, named.
+        raise ValueError(
+            f"--scenario {args.scenario!r}" + (" with --scenario-text" if text
+                                               else "")
+            + f": a field has the wrong shape (a list expected? near "
+            f"{str(error)!r})") from None
     if args.object is not None:
-        get_plate(args.object)          # ValueError naming the known ids
+        try:
+            get_plate(args.object)      # ValueError naming the known ids
+        except ValueError as error:
+            raise ValueError(f"--object: {error}") from None
         scenario.task.object_id = args.object
     scenario.task.goal = list(args.goal)
     if args.start is not None:

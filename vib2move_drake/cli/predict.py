@@ -74,7 +74,8 @@ def run(args) -> int:
     path_out = [[q[0] * 1e3, q[1] * 1e3, math.degrees(q[2])] for q in path]
     if args.plot:
         from vib2move_drake.plotting import plot_predicted_path
-        plot_predicted_path(path, theta, params, plate, args.plot)
+        plot_predicted_path(path, theta, params, plate, args.plot,
+                            stopped=stopped, step_mm=args.step_mm)
     if args.json:
         print(json.dumps({"path": path_out, "pad_left_plate_at_step": stopped}))
     else:
@@ -82,7 +83,8 @@ def run(args) -> int:
         x1, y1, p1 = path_out[-1]
         print(f"start  finger in plate: x {x0:8.2f} mm  y {y0:8.2f} mm  "
               f"phi {p0:8.2f} deg")
-        print(f"after {len(path) - 1} steps of {args.step_mm:g} mm: "
+        made = len(path) - 1 if stopped is None else stopped
+        print(f"after {made} steps of {args.step_mm:g} mm: "
               f"x {x1:8.2f} mm  y {y1:8.2f} mm  phi {p1:8.2f} deg")
         if stopped is not None:
             print(f"the pad leaves the plate at step {stopped}; the path "

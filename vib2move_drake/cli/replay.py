@@ -89,6 +89,6 @@ def run(args) -> int:
         print(f"HTML replay: {args.html} ({size / 1e6:.2f} MB), open it in "
               "a browser (works offline)")
     if meshcat is not None:
-        from vib2move_drake.cli.sim import keep_meshcat_open
+        from vib2move_drake.cli.running import keep_meshcat_open
         keep_meshcat_open()
     return 0

@@ -2,10 +2,18 @@
 run path (vib2move_drake.run.run_reconfiguration), the outputs and the exit
 status.
 
-Exit status: 0 goal reached, 1 the planner failed, 2 bad input (nothing
+Exit status: 0 goal reached (``RunResult.success``: every stage finished
+and the final pose within the planner's tolerances), 1 not reached (the
+planner failed, or finished outside the tolerances), 2 bad input (nothing
 moved), 3 the run was stopped by an error (a silent status channel, a
 refused command, another error), 130 Ctrl-C / SIGTERM.  Every stop leaves
 the vibration off and writes the log and HTML recorded so far.
+
+Signals: while a command runs, SIGINT and SIGTERM only ask the run to stop
+(:class:`StopSignals`); the run checks between short steps and stops the
+same way as for any other reason, so no signal is lost inside Drake and
+none interrupts the writing of the files.  A second signal raises
+KeyboardInterrupt at once (the clean-up still runs).
 
 Drake is imported inside :func:`run_command` only: the ``vib2move`` parser
 imports every subcommand module, and ``vib2move relay`` runs on a Raspberry
@@ -15,7 +23,6 @@ Pi without Drake.
 from __future__ import annotations
 
 import json
-import os
 import signal
 import sys
 import time
@@ -34,6 +41,43 @@ DEFAULT_OUT_DIR = "out"
 
 class Terminated(KeyboardInterrupt):
     """SIGTERM, raised like Ctrl-C so that the run stops the same way."""
+
+
+class StopSignals:
+    """A context manager: SIGINT and SIGTERM set a flag instead of raising
+    (``requested()``: "Ctrl-C", "SIGTERM" or None); a second one raises
+    KeyboardInterrupt (Terminated for SIGTERM).  Restores the previous
+    handlers on exit.  Outside the main thread it does nothing."""
+
+    NAMES = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM"}
+
+    def __init__(self):
+        self.reason = None
+        self._previous = {}
+
+    def requested(self):
+        return self.reason
+
+    def _handle(self, signum, frame):
+        if self.reason is None:
+            self.reason = self.NAMES.get(signum, f"signal {signum}")
+            return
+        if signum == signal.SIGTERM:
+            raise Terminated("SIGTERM")
+        raise KeyboardInterrupt(self.NAMES.get(signum, ""))
+
+    def __enter__(self):
+        try:
+            for signum in self.NAMES:
+                self._previous[signum] = signal.signal(signum, self._handle)
+        except ValueError:          # not the main thread
+            pass
+        return self
+
+    def __exit__(self, *exc):
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+        return False
 
 
 def add_run_arguments(parser, *, default_scenario: str | None):
@@ -77,8 +121,12 @@ def add_run_arguments(parser, *, default_scenario: str | None):
 
 def check_output(option: str, path: str, suffix: str):
     """ValueError naming ``option`` unless ``path`` ends in ``suffix`` and
-    can be written (not a directory, its folder exists and is writable)."""
+    can be written (not a directory, its folder exists, and a file can be
+    opened there: tried, so /proc or a read-only mount are caught before
+    anything runs; an existing file is not changed)."""
     target = Path(path)
+    if not str(path).strip():
+        raise ValueError(f"{option}: an empty file name")
     if target.suffix != suffix:
         raise ValueError(f"{option} {path!r} must end in {suffix}")
     if target.is_dir():
@@ -87,9 +135,18 @@ def check_output(option: str, path: str, suffix: str):
     if not folder.is_dir():
         raise ValueError(f"{option} {path!r}: folder {str(folder)!r} does "
                          f"not exist")
-    if not os.access(folder, os.W_OK) or (
-            target.exists() and not os.access(target, os.W_OK)):
-        raise ValueError(f"{option} {path!r}: not writable")
+    existed = target.exists()
+    try:
+        with open(target, "ab"):
+            pass
+    except OSError as error:
+        raise ValueError(f"{option} {path!r}: cannot be written "
+                         f"({error.strerror or error})") from None
+    if not existed:
+        try:
+            target.unlink()
+        except OSError:
+            pass
 
 
 def _log_path(args, lcm_station: bool):
@@ -97,7 +154,14 @@ def _log_path(args, lcm_station: bool):
     if lcm_station:
         path = args.log
         if path is None:
-            Path(DEFAULT_OUT_DIR).mkdir(exist_ok=True)
+            try:
+                Path(DEFAULT_OUT_DIR).mkdir(exist_ok=True)
+            except OSError as error:
+                raise ValueError(
+                    f"--log not given and the default folder "
+                    f"{DEFAULT_OUT_DIR!r} cannot be made "
+                    f"({error.strerror or error}); give --log "
+                    f"RUN.lcmlog") from None
             path = str(Path(DEFAULT_OUT_DIR) / time.strftime(
                 "vib2move-run-%Y%m%d-%H%M%S.lcmlog"))
         check_output("--log", path, ".lcmlog")
@@ -111,23 +175,35 @@ def _log_path(args, lcm_station: bool):
     return args.log
 
 
-def _on_sigterm(signum, frame):
-    raise Terminated("SIGTERM")
-
-
 def run_command(args, adjust=None) -> int:
     """Loads the scenario of ``args`` (``adjust(scenario)`` may change it),
     checks every input and output path, runs it and prints the outcome;
-    returns the exit status."""
+    returns the exit status.  SIGINT and SIGTERM only ask the run to stop
+    from the start of the command on (StopSignals), so one that comes
+    while the scenario loads or the diagram builds stops the run before it
+    moves anything."""
+    with StopSignals() as signals:
+        status = _run_command(args, adjust, signals)
+    if args.meshcat and status in (0, 1):
+        keep_meshcat_open()
+    return status
+
+
+def _run_command(args, adjust, signals) -> int:
     from vib2move_drake.hardware.lcm_systems import StatusTimeoutError
     from vib2move_drake.planner import Stage
-    from vib2move_drake.run import run_reconfiguration
+    from vib2move_drake.run import RunInputError, run_reconfiguration
     from vib2move_drake.scenario import dump_scenario, validate
 
     scenario = scenario_with_task(args)
     if adjust is not None:
         adjust(scenario)
     validate(scenario)
+    if scenario.station_kind == "loopback":
+        from vib2move_drake.hardware.faults import validate_faults
+        from vib2move_drake.hardware.loopback import driver_channels
+        validate_faults(scenario.station.faults,
+                        list(driver_channels(scenario.hardware)))
     if args.dump_scenario:
         print(dump_scenario(scenario), end="")
         return 0
@@ -146,11 +222,15 @@ def run_command(args, adjust=None) -> int:
         meshcat = Meshcat()
         print(f"Meshcat: {meshcat.web_url()}  (open it in a browser)",
               file=out, flush=True)
+    # Progress goes to the log (stderr, timestamped: runs are unattended);
+    # the outcome below stays print.
+    from vib2move_drake.devices.console import configure_logging
+    log = configure_logging().getChild("run")
     where = ("simulating" if kind == "sim" else
              f"station {kind}, LCM {scenario.hardware.lcm_url}")
-    print(f"{where}; Ctrl-C stops the run, vibration off, and keeps the "
-          f"log/HTML recorded so far" + (f" ({log_path})" if log_path
-                                         else ""), file=out, flush=True)
+    log.info(f"{where}; Ctrl-C stops the run, vibration off, and keeps the "
+             f"log/HTML recorded so far" + (f" ({log_path})" if log_path
+                                            else ""))
     last = {"stage": None}
 
     def progress(t, stage):
@@ -158,53 +238,75 @@ def run_command(args, adjust=None) -> int:
             last["stage"] = stage
             name = (Stage(stage).name.lower() if stage in set(
                 Stage.__members__.values()) else str(stage))
-            print(f"t = {t:6.2f} s  stage {name}", flush=True)
+            log.info(f"t = {t:6.2f} s  stage {name}")
 
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         result = run_reconfiguration(
             scenario, log_path=log_path, meshcat=meshcat,
             html_path=args.html, realtime_rate=args.realtime_rate,
-            progress=progress if kind != "sim" else None)
+            progress=progress if kind != "sim" else None,
+            stop_requested=signals.requested)
     except KeyboardInterrupt as stop:
         what = "SIGTERM" if isinstance(stop, Terminated) else "Ctrl-C"
-        _stopped(args, f"interrupted ({what})", log_path, interrupted=True)
+        _stopped(args, f"interrupted ({what})", log_path,
+                 interrupted=True)
         return EXIT_INTERRUPTED
     except StatusTimeoutError as error:
         _stopped(args, str(error), log_path)
         return EXIT_STOPPED
-    except RuntimeError as error:
+    except RunInputError:
+        raise                   # refused before anything ran: exit 2
+    except (RuntimeError, OSError, ArithmeticError, ValueError) as error:
+        # (a ValueError here comes from the run, not from the input,
+        # which is all checked above: the run was stopped.)
         _stopped(args, f"{type(error).__name__}: {error}", log_path)
         return EXIT_STOPPED
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    if result.interrupted is not None:
+        if args.json:
+            print(json.dumps(result.summary()))
+        _stopped(args, f"interrupted ({result.interrupted})", log_path,
+                 interrupted=True, quiet_json=True)
+        return EXIT_INTERRUPTED
     if args.json:
         print(json.dumps(result.summary()))
     else:
         print_outcome(result)
     report_files(args, log_path)
-    if args.meshcat:
-        keep_meshcat_open()
     return 0 if result.success else 1
 
 
 def print_outcome(result):
     """The summary lines of a run: outcome and reason, final error (mm,
-    degrees) of the pose it is scored on, pulses and timing, stages."""
+    degrees) of the pose it is scored on, pulses and timing, stages, and
+    on LCM stations what was rejected and whether the relay confirmed
+    off."""
     print(f"{'success' if result.success else 'FAILED'}: {result.reason}")
+    if not result.success and result.all_stages_finished:
+        print("all stages finished, but the goal is not within the "
+              "planner's tolerances")
     print(f"final error ({result.scored_on} vs goal): "
           f"{result.final_error_mm:.2f} mm, {result.final_error_deg:.2f} deg")
     print(f"pulses {result.pulses}, simulated time {result.sim_time_s:.2f} "
           f"s, wall {result.wall_time_s:.2f} s")
     print("stages: " + ", ".join(
         f"{s['stage']} at {s['t_s']:.2f} s" for s in result.stages))
+    if result.station != "sim":
+        print("rejected: " + ("none" if not result.rejected else "; ".join(
+            f"{channel} " + ", ".join(f"{n} {kind}" for kind, n in
+                                      counts.items())
+            for channel, counts in result.rejected.items())))
+        if result.relay_off is False:
+            print("WARNING: the relay did not confirm off; check it "
+                  "(it switches off by itself without heartbeats)")
 
 
-def _stopped(args, reason: str, log_path, interrupted: bool = False):
+def _stopped(args, reason: str, log_path, interrupted: bool = False,
+             quiet_json: bool = False):
     """Prints why the run stopped (vibration off was sent, log closed)."""
     if args.json:
-        print(json.dumps({"success": False, "stopped": True,
-                          "reason": reason, "log": log_path}))
+        if not quiet_json:
+            print(json.dumps({"success": False, "stopped": True,
+                              "reason": reason, "log": log_path}))
     elif interrupted:
         print(f"{reason}: vibration off", file=sys.stderr)
     else:

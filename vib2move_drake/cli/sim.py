@@ -6,7 +6,8 @@ the default scenario ``sim`` and switches for the simulated station.
 
 from __future__ import annotations
 
-from vib2move_drake.cli.running import add_run_arguments, run_command
+from vib2move_drake.cli.running import (add_run_arguments,  # noqa: F401
+                                        keep_meshcat_open, run_command)
 
 HELP = ("Run one reconfiguration in simulation: the stage planner and PI "
         "controller on the simulated station.")
@@ -34,7 +35,7 @@ def run(args) -> int:
         from vib2move_drake.sim_station import LimitSurfacePlate
 
         station = scenario.station
-        if not hasattr(station, "plate"):
+        if scenario.station_kind != "sim":
             raise ValueError(f"--scenario {args.scenario!r} names a "
                              f"{scenario.station_kind} station; `vib2move "
                              f"sim` simulates (use `vib2move run`)")

@@ -133,3 +133,84 @@ def load_calibration(path) -> Calibration:
     return Calibration(camera, R, p, float(data.get("rms_px", math.nan)),
                        int(data.get("num_views", 0)),
                        int(data.get("num_points", 0)))
+
+
+# Capturing the calibration views ---------------------------------------------
+
+#: The poses file of a capture (and of a hand-written set of views).
+POSES_FILE = "poses.csv"
+#: Its columns: the image, q_e in P (mm, mm, degrees), and the joint
+#: positions (rad) the pose was computed from (a record; not read back).
+POSES_COLUMNS = ("image", "x_mm", "y_mm", "deg") + tuple(
+    f"q{i}_rad" for i in range(1, 8))
+
+
+@dataclasses.dataclass(frozen=True)
+class CapturedView:
+    """One captured view: the image's file name, the gripper's pose q_e in
+    P (m, m, rad) and the joint positions it came from (rad, or empty)."""
+    image: str
+    q_e: tuple
+    joints: tuple = ()
+
+
+def capture_views(frames, read_pose, folder, views: int, prompt,
+                  settle_frames: int = 0, echo=print, check=None) -> list:
+    """Records up to ``views`` calibration views into ``folder``.
+
+    For each view ``prompt(k)`` asks the operator to move the arm and
+    returns False to stop early; then ``read_pose()`` gives the gripper's
+    pose where the arm now stands, ``(q_e, joints)`` (m, m, rad in P;
+    rad), and the next frame of ``frames`` (an iterator of
+    camera.Frame), after ``settle_frames`` dropped ones (a live camera's
+    queue still holds frames from while the arm moved), is saved as
+    ``view_NN.png``.  ``folder/poses.csv`` (POSES_COLUMNS) is rewritten
+    after every view, so an interrupted capture keeps what it recorded.
+    ``check(image)``, if given, returns a remark on the view that is echoed
+    with it (e.g. whether the gripper's tag is seen).  Returns the
+    CapturedViews.  Drake-free: the caller reads the pose
+    (IIWA_STATUS and the arm's kinematics).
+    """
+    import csv
+
+    import cv2  # optional (hardware extra): imported on use
+    from pathlib import Path
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    frames = iter(frames)
+    captured = []
+    for k in range(int(views)):
+        if not prompt(k):
+            break
+        q_e, joints = read_pose()
+        try:
+            for _ in range(int(settle_frames)):
+                next(frames)
+            frame = next(frames)
+        except StopIteration:
+            echo(f"the camera gave no more frames; {len(captured)} views "
+                 f"captured")
+            break
+        name = f"view_{k:02d}.png"
+        if not cv2.imwrite(str(folder / name), frame.image):
+            raise ValueError(f"cannot write {folder / name}")
+        view = CapturedView(name, tuple(float(v) for v in q_e),
+                            tuple(float(v) for v in joints))
+        captured.append(view)
+        with open(folder / POSES_FILE, "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(POSES_COLUMNS)
+            for v in captured:
+                x, y, theta = v.q_e
+                joints_out = list(v.joints) + [""] * (7 - len(v.joints))
+                writer.writerow([v.image, f"{x * 1e3:.4f}", f"{y * 1e3:.4f}",
+                                 f"{math.degrees(theta):.5f}",
+                                 *[f"{q:.6f}" if q != "" else ""
+                                   for q in joints_out]])
+        x, y, theta = view.q_e
+        remark = f"; {check(frame.image)}" if check is not None else ""
+        echo(f"view {k}: {name}, gripper at x {x * 1e3:.1f} mm  y "
+             f"{y * 1e3:.1f} mm  theta {math.degrees(theta):.1f} deg"
+             f"{remark}")
+    return captured

@@ -11,17 +11,22 @@ switches the relay off, whatever the commands say, when
 
 It publishes its status (pin read back, reason, on-time) every
 ``status_period`` s and on every change.  Times in s (monotonic clock); the
-status timestamps are wall-clock ms.
+status timestamps are wall-clock ms.  It logs each change of the relay, the
+signal that stops it and any error through ``logging`` (logger
+``vib2move.relay``; devices.console gives the lines their time and level).
 """
 
 import dataclasses
 import math
 import signal
-import sys
 import time
 
 from vib2move_drake.devices import messages as msg
 from vib2move_drake.devices.config import RelayConfig
+from vib2move_drake.devices.console import get_logger
+
+#: The relay program's logger.
+LOG = get_logger("relay")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,6 +90,8 @@ class Relay:
     ``pin_factory``: a gpiozero pin factory (tests pass MockFactory); None
     uses gpiozero's default (GPIOZERO_PIN_FACTORY selects one).
     ``clock``: monotonic seconds; ``wall``: epoch seconds for timestamps.
+    ``echo``: called with a line at each change of the relay (default: the
+    ``vib2move.relay`` logger at INFO).
     """
 
     def __init__(self, config: RelayConfig, lcm_url: str,
@@ -98,7 +105,7 @@ class Relay:
 
         self.config = config.validate()
         self._clock, self._wall = clock, wall
-        self._echo = echo or (lambda line: None)
+        self._echo = echo or LOG.info
         self._status_channel = status_channel
         self.state = RelayState()
         self.bad_messages = 0
@@ -211,6 +218,7 @@ class Relay:
         end = math.inf if duration is None else self._clock() + duration
         try:
             self.publish_status()
+            self._echo(self._describe())
             while not stop and self._clock() < end:
                 try:
                     self.poll(poll_ms)
@@ -221,18 +229,15 @@ class Relay:
                     if not stop:  # not an interrupted wait: a real failure
                         raise
             if stop:
-                self._echo(f"relay: {stop[0]}, switching off")
+                LOG.warning("%s, switching off", stop[0])
             reason = msg.REASON_SHUTDOWN
             return 0
+        except Exception as error:
+            LOG.error("%s: %s; switching off", type(error).__name__, error)
+            raise
         finally:
             try:
                 self.shutdown(reason)
             finally:
                 for s, handler in previous.items():
                     signal.signal(s, handler)
-
-
-def echo_stdout(line: str):
-    """One line per state change on stdout (the operator's console)."""
-    print(line, flush=True)
-    sys.stdout.flush()

@@ -14,6 +14,49 @@ from vib2move_drake.devices.config import CameraConfig, RelayConfig
 from vib2move_drake.validation import check_range
 
 
+#: The LCM providers a URL may name (LCM prints an error and carries on
+#: with a dead bus for any other, so they are checked here).
+LCM_PROVIDERS = ("memq", "udpm", "mpudpm", "file", "tcpq")
+
+
+def check_lcm_url(url: str, name: str = "lcm_url") -> str:
+    """Returns ``url``; ValueError naming ``name`` unless it is an LCM URL
+    that can work: a known provider (LCM_PROVIDERS); for udpm, an IPv4
+    address and a port; for file, a log to read that exists or a folder to
+    write into that exists."""
+    import ipaddress
+    import os
+    from urllib.parse import parse_qs, urlsplit
+
+    text = str(url or "")
+    scheme, sep, rest = text.partition("://")
+    if not sep or scheme not in LCM_PROVIDERS:
+        raise ValueError(f"{name} = {text!r}; expected a URL such as "
+                         f"memq://, file://PATH?mode=w or "
+                         f"udpm://239.255.76.67:7667?ttl=1 (providers: "
+                         f"{', '.join(LCM_PROVIDERS)})")
+    parts = urlsplit(text)
+    if scheme in ("udpm", "mpudpm") and rest:
+        try:
+            ipaddress.IPv4Address(parts.hostname or "")
+            port = parts.port
+        except ValueError as error:
+            raise ValueError(f"{name} = {text!r}: {error}") from None
+        if port is None:
+            raise ValueError(f"{name} = {text!r}: no port")
+    if scheme == "file":
+        path = rest.split("?", 1)[0]
+        mode = parse_qs(parts.query).get("mode", ["r"])[0]
+        if mode.startswith("r") and not os.path.isfile(path):
+            raise ValueError(f"{name} = {text!r}: no log file {path!r} to "
+                             f"read")
+        if mode.startswith(("w", "a")) and not os.path.isdir(
+                os.path.dirname(path) or "."):
+            raise ValueError(f"{name} = {text!r}: folder of {path!r} does "
+                             f"not exist")
+    return text
+
+
 @dataclasses.dataclass
 class HardwareConfig:
     """The LCM side of the hardware (and loopback) station.
@@ -32,6 +75,8 @@ class HardwareConfig:
     vibration_status_channel: str = messages.VIBRATION_STATUS_CHANNEL
     plate_pose_channel: str = messages.PLATE_POSE_CHANNEL
 
+    # s without a valid message (decodes, finite, newer than the last)
+    # before the run stops naming the channel:
     iiwa_status_timeout: float = 0.25   # s; drake-iiwa-driver sends at 200 Hz
     wsg_status_timeout: float = 0.5     # s
     vibration_status_timeout: float = 0.5  # s; the relay sends at 10 Hz
@@ -47,14 +92,27 @@ class HardwareConfig:
     vibration_heartbeat_period: float = 0.05  # s between relay commands
     plate_pose_poll_period: float = 0.005     # s
 
+    # The plate pose's checks (hardware.lcm_systems.PlatePoseReceiver).  A
+    # frame's age is counted from its capture time (utime) on the station's
+    # clock (the wall clock on hardware, simulated time on the loopback):
+    plate_pose_max_age: float = 0.25    # s; an older frame is stale, unused
+    plate_pose_clock_tolerance: float = 0.05  # s a capture may lie ahead
+    # A frame farther from the last accepted one than the plate can move,
+    # jump_margin + max_speed * dt (dt the capture interval, counted up to
+    # 0.1 s), is an outlier, held back until plate_pose_confirm_frames
+    # consecutive frames agree on it:
+    plate_pose_max_speed: float = 0.15  # m/s
+    plate_pose_max_turn_rate: float = 2.0  # rad/s
+    plate_pose_jump_margin: float = 0.005  # m
+    plate_pose_jump_margin_angle: float = 0.05  # rad
+    plate_pose_confirm_frames: int = 15
+
     relay: RelayConfig = dataclasses.field(default_factory=RelayConfig)
     camera: CameraConfig = dataclasses.field(default_factory=CameraConfig)
 
     def validate(self) -> "HardwareConfig":
         """Returns self; ValueError naming the first bad field."""
-        if not self.lcm_url or "://" not in self.lcm_url:
-            raise ValueError(f"lcm_url = {self.lcm_url!r}; expected a URL "
-                             f"such as memq://, file://... or udpm://...")
+        check_lcm_url(self.lcm_url)
         channels = [f.name for f in dataclasses.fields(self)
                     if f.name.endswith("_channel")]
         for name in channels:
@@ -74,6 +132,24 @@ class HardwareConfig:
             check_range(name, getattr(self, name), 1e-4, 1.0, "s")
         check_range("max_joint_step", self.max_joint_step, 1e-3, math.pi,
                     "rad")
+        check_range("plate_pose_max_age", self.plate_pose_max_age, 1e-3,
+                    60.0, "s")
+        check_range("plate_pose_clock_tolerance",
+                    self.plate_pose_clock_tolerance, 0.0, 10.0, "s")
+        check_range("plate_pose_max_speed", self.plate_pose_max_speed, 1e-4,
+                    10.0, "m/s")
+        check_range("plate_pose_max_turn_rate", self.plate_pose_max_turn_rate,
+                    1e-3, 100.0, "rad/s")
+        check_range("plate_pose_jump_margin", self.plate_pose_jump_margin,
+                    0.0, 1.0, "m")
+        check_range("plate_pose_jump_margin_angle",
+                    self.plate_pose_jump_margin_angle, 0.0, math.pi, "rad")
+        check_range("plate_pose_confirm_frames",
+                    self.plate_pose_confirm_frames, 1, 10000)
+        if int(self.plate_pose_confirm_frames) != \
+                self.plate_pose_confirm_frames:
+            raise ValueError(f"plate_pose_confirm_frames must be a whole "
+                             f"number, got {self.plate_pose_confirm_frames!r}")
         check_range("grasp_force", self.grasp_force, 0.5, 80.0, "N")
         check_range("grasp_width", self.grasp_width, 0.0, 0.11, "m")
         if self.vibration_heartbeat_period >= self.relay.heartbeat_timeout:

@@ -11,6 +11,7 @@ needs no ``lcm`` package; decoding the iiwa and WSG messages uses Drake's
 from __future__ import annotations
 
 import dataclasses
+import math
 import struct
 import time
 
@@ -133,6 +134,9 @@ class RunLog:
     plate_pose: Series       # x m, y m, theta rad (NaN: stale frame)
     t0_utime: int            # the first event's timestamp, microseconds
     other_channels: dict     # channel -> number of events not decoded
+    undecodable: dict = dataclasses.field(default_factory=dict)
+    # ^ channel -> events of a known channel skipped: they do not decode,
+    #   have the wrong size or NaN / inf (but the plate pose's NaN frames)
 
 
 def _series(rows, times, names):
@@ -141,7 +145,10 @@ def _series(rows, times, names):
 
 
 def load_run_log(path, config: HardwareConfig | None = None) -> RunLog:
-    """Reads an ``.lcmlog`` into time series of the station's signals."""
+    """Reads an ``.lcmlog`` into time series of the station's signals.
+    Messages that do not decode, have the wrong size or hold NaN / inf
+    (but the plate pose's NaN "no tag" frames) are skipped and counted in
+    ``undecodable``; they never make the log unreadable."""
     from drake import (lcmt_iiwa_command, lcmt_iiwa_status,
                        lcmt_schunk_wsg_command, lcmt_schunk_wsg_status)
     c = config or HardwareConfig()
@@ -172,6 +179,7 @@ def load_run_log(path, config: HardwareConfig | None = None) -> RunLog:
     }
     rows = {key: ([], []) for key, _, _ in decoders.values()}
     other: dict = {}
+    bad: dict = {}
     t0 = None
     for utime, channel, data in read_lcm_log(path):
         t0 = utime if t0 is None else t0
@@ -179,15 +187,21 @@ def load_run_log(path, config: HardwareConfig | None = None) -> RunLog:
             other[channel] = other.get(channel, 0) + 1
             continue
         key, names, decode = decoders[channel]
-        values = decode(data)
-        if len(values) != len(names):
-            other[channel] = other.get(channel, 0) + 1
+        try:
+            values = [float(v) for v in decode(data)]
+        except Exception:        # garbage on a known channel: skipped
+            values = None
+        if values is None or len(values) != len(names) or (
+                key != "plate_pose" and not all(
+                    math.isfinite(v) for v in values)):
+            bad[channel] = bad.get(channel, 0) + 1
             continue
         rows[key][0].append((utime - t0) * 1e-6)
         rows[key][1].append(values)
     series = {key: _series(rows[key][1], rows[key][0], names)
               for key, names, _ in decoders.values()}
-    return RunLog(t0_utime=t0 or 0, other_channels=other, **series)
+    return RunLog(t0_utime=t0 or 0, other_channels=other, undecodable=bad,
+                  **series)
 
 
 # --- The run channels and the replay ----------------------------------------
@@ -201,6 +215,9 @@ def load_run_log(path, config: HardwareConfig | None = None) -> RunLog:
 #                          coord[0] = the scenario as YAML (yaml_dump_typed).
 #   VIB2MOVE_STAGE         every planner period (10 ms): val = [stage], the
 #                          vib2move_drake.planner.Stage value.
+#   VIB2MOVE_RUN_REJECTED  once at the end: the messages the station did
+#                          not use, val = counts, coord = "CHANNEL kind"
+#                          (hardware.lcm_systems.REJECT_KINDS).
 #   VIB2MOVE_RUN_END       once at the end: val = [1 success / 0 not],
 #                          coord[0] = how the run ended (text).
 #   VIB2MOVE_LOOPBACK_TRUTH  loopback only, every planner period: the
@@ -210,9 +227,10 @@ RUN_INFO_CHANNEL = "VIB2MOVE_RUN_INFO"
 RUN_SCENARIO_CHANNEL = "VIB2MOVE_RUN_SCENARIO"
 STAGE_CHANNEL = "VIB2MOVE_STAGE"
 RUN_END_CHANNEL = "VIB2MOVE_RUN_END"
+RUN_REJECTED_CHANNEL = "VIB2MOVE_RUN_REJECTED"
 TRUTH_CHANNEL = "VIB2MOVE_LOOPBACK_TRUTH"
 RUN_CHANNELS = (RUN_INFO_CHANNEL, RUN_SCENARIO_CHANNEL, STAGE_CHANNEL,
-                RUN_END_CHANNEL, TRUTH_CHANNEL)
+                RUN_END_CHANNEL, TRUTH_CHANNEL, RUN_REJECTED_CHANNEL)
 
 RUN_INFO_COORDS = ("object_id", "seed", "goal_x", "goal_y", "goal_phi",
                    "start_x", "start_y", "start_phi", "gripper_start_x",
@@ -240,6 +258,38 @@ def encode_run_end(success: bool, reason: str, time_sec: float) -> bytes:
     return messages.encode_drake_signal([1.0 if success else 0.0],
                                         [reason or ""],
                                         int(round(time_sec * 1000)))
+
+
+def encode_rejected(rejected: dict, time_sec: float) -> bytes:
+    """The VIB2MOVE_RUN_REJECTED message of {channel: {kind: count}}."""
+    pairs = [(f"{channel} {kind}", n) for channel, counts in
+             sorted(rejected.items()) for kind, n in sorted(counts.items())]
+    return messages.encode_drake_signal([n for _, n in pairs],
+                                        [name for name, _ in pairs],
+                                        int(round(time_sec * 1000)))
+
+
+def decode_rejected(data: bytes) -> dict:
+    """{channel: {kind: count}} of a VIB2MOVE_RUN_REJECTED message."""
+    values, coords, _ = messages.decode_drake_signal(data)
+    out: dict = {}
+    for name, n in zip(coords, values):
+        channel, _, kind = name.rpartition(" ")
+        out.setdefault(channel, {})[kind] = int(n)
+    return out
+
+
+def run_rejected(path) -> dict | None:
+    """The counts of rejected messages a ``vib2move run`` log ends with
+    ({channel: {kind: count}}), or None if it has none."""
+    found = None
+    for _, channel, data in read_lcm_log(path):
+        if channel == RUN_REJECTED_CHANNEL:
+            try:
+                found = decode_rejected(data)
+            except Exception:
+                pass
+    return found
 
 
 def _hold(times, values, at, before):
@@ -277,19 +327,29 @@ def recording_from_lcmlog(path, config: HardwareConfig | None = None):
         t0 = utime if t0 is None else t0
         if channel not in RUN_CHANNELS:
             continue
-        values, coords, _ = messages.decode_drake_signal(data)
+        try:
+            values, coords, _ = messages.decode_drake_signal(data)
+        except Exception:        # garbage: skipped (the log stays readable)
+            continue
         t = (utime - t0) * 1e-6
         if channel == STAGE_CHANNEL:
+            if not values:
+                continue
             stage_t.append(t)
             stage_v.append(values[0])
         elif channel == TRUTH_CHANNEL:
+            if len(values) != len(TRUTH_COORDS) or not all(
+                    math.isfinite(v) for v in values):
+                continue
             truth_t.append(t)
             truth_v.append(values)
         elif channel == RUN_INFO_CHANNEL and info is None:
-            info = dict(zip(coords, values))
+            candidate = dict(zip(coords, values))
+            if set(RUN_INFO_COORDS) <= set(candidate):
+                info = candidate
         elif channel == RUN_SCENARIO_CHANNEL and scenario_yaml is None:
             scenario_yaml = coords[0] if coords else ""
-        elif channel == RUN_END_CHANNEL:
+        elif channel == RUN_END_CHANNEL and values:
             end = (values[0] > 0.5, coords[0] if coords else "")
     if info is None or not stage_t:
         raise ValueError(

@@ -12,6 +12,8 @@ messages:
   (drake-schunk-driver);
 - the relay: VIB2MOVE_VIBRATION_COMMAND -> SimulatedRelay (the relay's own
   logic, relay_step) -> the pads' vibration and VIB2MOVE_VIBRATION_STATUS;
+- faults (``LoopbackStation.faults``, vib2move_drake.hardware.faults) on
+  what the drivers publish, to rehearse broken inputs;
 - the plate and camera: the FK of the simulated arm's joints drives the
   simulated plate (sim_station.build_plate: the LimitSurfaceSlider with the
   seed's PlateVariation) and the PoseSensor of the simulated station
@@ -31,10 +33,10 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import (DiagramBuilder, EventStatus,
                                        LeafSystem)
-from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
+from pydrake.systems.lcm import _Serializer_
 from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
 
-from drake import (lcmt_drake_signal, lcmt_iiwa_command, lcmt_iiwa_status,
+from drake import (lcmt_iiwa_command, lcmt_iiwa_status,
                    lcmt_schunk_wsg_command, lcmt_schunk_wsg_status)
 from pydrake.manipulation import (IiwaCommandReceiver, IiwaControlMode,
                                   IiwaStatusSender, SchunkWsgCommandReceiver,
@@ -44,6 +46,8 @@ from vib2move_drake import ports
 from vib2move_drake.devices import messages
 from vib2move_drake.devices.relay import RelayState, relay_step
 from vib2move_drake.hardware import log as runlog
+from vib2move_drake.hardware.faults import FaultInjector, validate_faults
+from vib2move_drake.hardware.lcm_systems import CommandInput
 from vib2move_drake.hardware.station import (DrakeSignalPublisher,
                                              make_kinematics)
 from vib2move_drake.robot.models import PLATE_THICKNESS
@@ -54,8 +58,10 @@ from vib2move_drake.sim_station import PoseSensor, build_plate, seeds
 DEVICES = ("iiwa", "wsg", "relay", "tracker")
 #: s between SCHUNK_WSG_STATUS messages of the simulated gripper.
 WSG_STATUS_PERIOD = 0.02
-#: s between the simulated relay's polls (the real one waits 10 ms on LCM).
-RELAY_POLL_PERIOD = 0.002
+#: s between the simulated relay's polls (the real one waits 10 ms on LCM):
+#: the station's vibration edges go out on a 5 ms grid (VibrationEdgeSender),
+#: so the pads are on for as long as commanded.
+RELAY_POLL_PERIOD = 0.005
 
 
 def follow_joints(q, command, max_step):
@@ -88,10 +94,15 @@ class SimulatedArm(LeafSystem):
 
     def _update(self, context, discrete_state):
         q = context.get_discrete_state(self._q).value()
-        q_new = follow_joints(q, self._command.Eval(context), self._max_step)
+        command = self._command.Eval(context)
+        if (q == command).all() and not context.get_discrete_state(
+                self._v).value().any():
+            return EventStatus.DidNothing()     # holding still
+        q_new = follow_joints(q, command, self._max_step)
         discrete_state.get_mutable_vector(self._q).SetFromVector(q_new)
         discrete_state.get_mutable_vector(self._v).SetFromVector(
             (q_new - q) / self._period)
+        return EventStatus.Succeeded()
 
 
 def wsg_holding(command_width: float, force_limit: float, thickness: float):
@@ -131,12 +142,12 @@ class SimulatedWsg(LeafSystem):
 @dataclasses.dataclass(frozen=True)
 class RelayMemory:
     """SimulatedRelay's abstract state (immutable, so Drake's state copies
-    may share it): the relay's RelayState, the last command's bytes, the
-    last status time (s) and whether a status goes out now."""
+    may share it): the relay's RelayState, the last status time (s; the
+    status every driver sends before the run covers t = 0) and whether a
+    status goes out now."""
     relay: RelayState = RelayState()
-    last: bytes = b""
-    last_status: float = -math.inf
-    publish: bool = True
+    last_status: float = 0.0
+    publish: bool = False
 
     def __deepcopy__(self, memo):
         return self
@@ -145,26 +156,31 @@ class RelayMemory:
 class SimulatedRelay(LeafSystem):
     """The vibration relay of ``vib2move relay``, in simulated time.
 
-    Input ``command``: the newest lcmt_drake_signal on the command channel
-    (from an LcmSubscriberSystem); a message counts when its bytes change.
-    Every ``poll_period`` s the relay's logic (relay_step with ``config``,
-    a RelayConfig) runs, an unrestricted update of its RelayMemory; output
+    Subscribes ``command_channel`` on ``lcm`` (every message, in order,
+    like the real relay's LCM handler).  Every ``poll_period`` s the
+    relay's logic (relay_step with ``config``, a RelayConfig) reads the
+    commands that came, an unrestricted update of its RelayMemory; a
+    message that is not a heartbeat is ignored, as the relay does.  Output
     ``vibration`` (1: the pads vibrate).  Its status (VibrationStatus) goes
-    to ``status_channel`` every ``config.status_period`` s and on every
-    change, as the real relay does.
+    to ``status_channel`` through ``bus`` (default ``lcm``; the fault
+    injector) every ``config.status_period`` s and on every change, as the
+    real relay does; :meth:`respond_now` makes it answer at once (the
+    station's stop path).
     """
 
     def __init__(self, config, lcm, status_channel: str,
-                 poll_period: float = RELAY_POLL_PERIOD):
+                 poll_period: float = RELAY_POLL_PERIOD, *,
+                 command_channel: str = messages.VIBRATION_COMMAND_CHANNEL,
+                 bus=None):
         super().__init__()
         self._config = config.validate()
         self._lcm = lcm
+        self._bus = bus or lcm
         self._channel = status_channel
-        self._input = self.DeclareAbstractInputPort(
-            "command", AbstractValue.Make(lcmt_drake_signal()))
-        self._nothing = lcmt_drake_signal().encode()
+        self._inbox = []
+        lcm.Subscribe(command_channel, self._inbox.append)
         self._state = self.DeclareAbstractState(AbstractValue.Make(
-            RelayMemory(last=self._nothing)))
+            RelayMemory()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(poll_period, 0.0,
                                                     self._update)
         self.DeclarePeriodicPublishEvent(poll_period, 0.0, self._publish)
@@ -173,24 +189,49 @@ class SimulatedRelay(LeafSystem):
             "vibration", 1, self._calc_vibration,
             prerequisites_of_calc={self.abstract_state_ticket(self._state)})
 
-    def _update(self, context, state):
-        memory = context.get_abstract_state(self._state).get_value()
-        now = context.get_time()
-        data = self._input.Eval(context).encode()
+    def _step(self, memory: RelayMemory, now: float) -> RelayMemory:
         relay = memory.relay
-        if data != memory.last:
+        batch = self._inbox[:]
+        self._inbox.clear()
+        for data in batch:
             try:
-                relay = relay_step(relay, self._config, now,
-                                   messages.VibrationCommand.decode(data))
-            except ValueError:
-                pass      # not a heartbeat: ignored, as the relay does
-        relay = relay_step(relay, self._config, now)
+                command = messages.VibrationCommand.decode(data)
+            except Exception:
+                continue      # not a heartbeat: ignored, as the relay does
+            relay = relay_step(relay, self._config, now, command)
+        # Off and no command: only a heartbeat lapse can change the reason.
+        if batch or relay.on or (
+                relay.reason != messages.REASON_HEARTBEAT_LAPSE
+                and now - relay.last_fresh > self._config.heartbeat_timeout
+                and relay.last_fresh > -math.inf):
+            relay = relay_step(relay, self._config, now)
         changed = ((relay.on, relay.reason)
                    != (memory.relay.on, memory.relay.reason))
         due = changed or (now - memory.last_status
                           >= self._config.status_period - 1e-9)
-        state.get_mutable_abstract_state(self._state).set_value(RelayMemory(
-            relay, data, now if due else memory.last_status, due))
+        if not due and not memory.publish and relay == memory.relay:
+            return memory
+        return RelayMemory(relay, now if due else memory.last_status, due)
+
+    def _update(self, context, state):
+        self._lcm.HandleSubscriptions(0)
+        memory = context.get_abstract_state(self._state).get_value()
+        new = self._step(memory, context.get_time())
+        if new is memory:
+            return EventStatus.DidNothing()
+        state.get_mutable_abstract_state(self._state).set_value(new)
+        return EventStatus.Succeeded()
+
+    def respond_now(self, context):
+        """Reads the commands that came and sends the status at once,
+        outside the simulator's steps (``context``: this system's)."""
+        self._lcm.HandleSubscriptions(0)
+        memory = context.get_abstract_state(self._state).get_value()
+        new = self._step(memory, context.get_time())
+        context.get_mutable_abstract_state(self._state).set_value(
+            dataclasses.replace(new, last_status=context.get_time(),
+                                publish=False))
+        self._publish_status(context)
 
     def _publish(self, context):
         if not context.get_abstract_state(self._state).get_value().publish:
@@ -204,12 +245,40 @@ class SimulatedRelay(LeafSystem):
             on=relay.on, seq=relay.seq, reason=relay.reason,
             on_time=relay.on_time(now), command_age=relay.command_age(now),
             timestamp_ms=int(round(now * 1000)))
-        self._lcm.Publish(self._channel, status.encode(), now)
+        self._bus.Publish(self._channel, status.encode(), now)
         return EventStatus.Succeeded()
 
     def _calc_vibration(self, context, output):
         relay = context.get_abstract_state(self._state).get_value().relay
         output.SetAtIndex(0, 1.0 if relay.on else 0.0)
+
+
+class DriverPublisher(LeafSystem):
+    """Publishes a C++ LCM message (input ``message``, e.g. of Drake's
+    IiwaStatusSender) on ``channel`` through ``bus`` (the fault injector)
+    every ``period`` s, and on a forced publish.  The forced publish before
+    the run (Station.prepare) is the message at t = 0, so the periodic one
+    there is skipped (a repeat would be a duplicate on the bus)."""
+
+    def __init__(self, lcm_type, bus, channel: str, period: float):
+        super().__init__()
+        self._serializer = _Serializer_[lcm_type]()
+        self._bus = bus
+        self._channel = channel
+        self._message = self.DeclareAbstractInputPort(
+            "message", self._serializer.CreateDefaultValue())
+        self.DeclarePeriodicPublishEvent(period, 0.0, self._periodic)
+        self.DeclareForcedPublishEvent(self._publish)
+
+    def _periodic(self, context):
+        if context.get_time() == 0.0:
+            return EventStatus.DidNothing()
+        return self._publish(context)
+
+    def _publish(self, context):
+        self._bus.Publish(self._channel, self._serializer.Serialize(
+            self._message.EvalAbstract(context)), context.get_time())
+        return EventStatus.Succeeded()
 
 
 class PlatePosePublisher(LeafSystem):
@@ -220,7 +289,8 @@ class PlatePosePublisher(LeafSystem):
     Inputs ``object_pose_measured`` (3) and ``object_pose_age`` (1, s) of
     the sensor.  Publishes every ``period`` s from ``offset`` s (the
     sensor's frame period and latency, so each image once); nothing before
-    the first image.  Stateless."""
+    the first image.  Stateless.  ``lcm``: anything with DrakeLcm's
+    Publish (the fault injector)."""
 
     def __init__(self, lcm, channel: str, period: float, offset: float):
         super().__init__()
@@ -242,8 +312,18 @@ class PlatePosePublisher(LeafSystem):
         return EventStatus.Succeeded()
 
 
+def driver_channels(config) -> dict:
+    """The channels the simulated drivers publish (those a fault may act
+    on), with their kind of message: channel -> "iiwa", "wsg", "relay" or
+    "plate" (the plate pose last)."""
+    return {config.iiwa_status_channel: "iiwa",
+            config.wsg_status_channel: "wsg",
+            config.vibration_status_channel: "relay",
+            config.plate_pose_channel: "plate"}
+
+
 def build_loopback_drivers(scenario, lcm, *, variation=None, kinematics=None,
-                           devices=None):
+                           devices=None, faults=None):
     """The simulated drivers of the loopback on ``lcm`` (memq://), as a
     Diagram with no inputs: add it beside the hardware station (which adds
     the LcmInterfaceSystem); before running, they send their status once
@@ -253,7 +333,9 @@ def build_loopback_drivers(scenario, lcm, *, variation=None, kinematics=None,
     at ``scenario.task.start``; ``variation`` overrides the seed's plate
     differences.  ``devices`` (default all of DEVICES) picks the simulated
     devices; a missing one stays silent (its channel then times out in the
-    station).  Outputs: object_pose_true, finger_in_object_true (3 each),
+    station).  ``faults`` (FaultConfigs, vib2move_drake.hardware.faults;
+    default ``scenario.station.faults``) act on what they publish.
+    Outputs: object_pose_true, finger_in_object_true (3 each),
     iiwa_position_measured (7, rad) and vibration (1).
     """
     devices = tuple(DEVICES if devices is None else devices)
@@ -264,29 +346,34 @@ def build_loopback_drivers(scenario, lcm, *, variation=None, kinematics=None,
     if kinematics is None:
         kinematics = make_kinematics(scenario)
     config = scenario.hardware.validate()
+    channels = driver_channels(config)
+    if faults is None:
+        faults = getattr(scenario.station, "faults", [])
+    faults = validate_faults(faults, list(channels))
+    bus = (FaultInjector(lcm, faults, channels, seed=scenario.seed)
+           if faults else lcm)
     builder = DiagramBuilder()
 
-    def subscriber(channel, lcm_type, cpp):
-        return builder.AddNamedSystem(f"{channel} (loopback)",
-                                      LcmSubscriberSystem.Make(
-            channel, lcm_type, lcm, use_cpp_serializer=cpp))
+    def subscriber(channel, lcm_type, period):
+        # Polls (and pumps) the bus every period: no LcmInterfaceSystem.
+        return builder.AddNamedSystem(f"{channel} (loopback)", CommandInput(
+            lcm_type, lcm, channel, period))
 
     def publisher(channel, lcm_type, period):
         return builder.AddNamedSystem(f"{channel} (loopback)",
-                                      LcmPublisherSystem.Make(
-            channel, lcm_type, lcm, publish_period=period,
-            use_cpp_serializer=True))
+                                      DriverPublisher(lcm_type, bus, channel,
+                                                      period))
 
     # The arm behind Drake's iiwa driver systems.
     q0 = kinematics.inverse(scenario.task.gripper_start)
     arm = builder.AddNamedSystem("arm", SimulatedArm(q0, kinematics.v_upper))
     if "iiwa" in devices:
         command = subscriber(config.iiwa_command_channel, lcmt_iiwa_command,
-                             True)
+                             kIiwaLcmStatusPeriod)
         receiver = builder.AddNamedSystem("iiwa_command_receiver",
                                           IiwaCommandReceiver(
             7, IiwaControlMode.kPositionOnly))
-        builder.Connect(command.get_output_port(),
+        builder.Connect(command.GetOutputPort("lcmt_iiwa_command"),
                         receiver.GetInputPort("lcmt_iiwa_command"))
         builder.Connect(arm.GetOutputPort("position_measured"),
                         receiver.GetInputPort("position_measured"))
@@ -315,10 +402,10 @@ def build_loopback_drivers(scenario, lcm, *, variation=None, kinematics=None,
     # The WSG-50 behind Drake's Schunk driver systems.
     if "wsg" in devices:
         command = subscriber(config.wsg_command_channel,
-                             lcmt_schunk_wsg_command, True)
+                             lcmt_schunk_wsg_command, WSG_STATUS_PERIOD)
         wsg_rx = builder.AddNamedSystem("wsg_command_receiver",
                                         SchunkWsgCommandReceiver())
-        builder.Connect(command.get_output_port(),
+        builder.Connect(command.GetOutputPort("lcmt_schunk_wsg_command"),
                         wsg_rx.GetInputPort("command_message"))
         wsg = builder.AddNamedSystem("wsg", SimulatedWsg(PLATE_THICKNESS))
         builder.Connect(wsg_rx.GetOutputPort("position"),
@@ -343,11 +430,9 @@ def build_loopback_drivers(scenario, lcm, *, variation=None, kinematics=None,
     plate = builder.AddNamedSystem("plate", build_plate(scenario, variation))
     builder.Connect(fk.get_output_port(), plate.GetInputPort("gripper_pose"))
     if "relay" in devices:
-        command = subscriber(config.vibration_command_channel,
-                             lcmt_drake_signal, False)
         relay = builder.AddNamedSystem("relay", SimulatedRelay(
-            config.relay, lcm, config.vibration_status_channel))
-        builder.Connect(command.get_output_port(), relay.get_input_port())
+            config.relay, lcm, config.vibration_status_channel,
+            command_channel=config.vibration_command_channel, bus=bus))
         vibration = relay.get_output_port()
     else:
         vibration = builder.AddNamedSystem(
@@ -362,7 +447,7 @@ def build_loopback_drivers(scenario, lcm, *, variation=None, kinematics=None,
                     camera.get_input_port())
     if "tracker" in devices:
         tracker = builder.AddNamedSystem("tracker", PlatePosePublisher(
-            lcm, config.plate_pose_channel, 1.0 / sen.rate, sen.latency))
+            bus, config.plate_pose_channel, 1.0 / sen.rate, sen.latency))
         for name in (ports.OBJECT_POSE_MEASURED, ports.OBJECT_POSE_AGE):
             builder.Connect(camera.GetOutputPort(name),
                             tracker.GetInputPort(name))

@@ -23,21 +23,25 @@ times are station (context) time unless said otherwise.
 from __future__ import annotations
 
 import re
+import struct
 import time
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import (BasicVector, DiagramBuilder,
-                                       EventStatus, LeafSystem)
+from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import PassThrough
-
-from drake import lcmt_iiwa_status
 
 from vib2move_drake import ports
 from vib2move_drake.devices import messages
-from vib2move_drake.hardware.lcm_systems import (IIWA_POSITION_COMMAND,
+from vib2move_drake.hardware.lcm_systems import (HINTS,
+                                                 IIWA_POSITION_COMMAND,
+                                                 LcmChannelReceiver,
+                                                 Rejected,
+                                                 SeededJointPositions,
                                                  StatusTimeoutError,
-                                                 add_hardware_interfaces)
+                                                 add_hardware_interfaces,
+                                                 await_relay_off,
+                                                 check_iiwa_status,
+                                                 send_vibration_off)
 from vib2move_drake.robot.kinematics import ArmKinematics
 from vib2move_drake.robot.systems import JointsToPlanarPose, PlanarPoseToJoints
 from vib2move_drake.sim_station import GripperActuator
@@ -53,44 +57,6 @@ RATE_LIMITER = "gripper_rate_limiter"
 IIWA_IK = "iiwa_ik"
 IIWA_MEASURED = "iiwa_measured"
 IIWA_FK = "iiwa_fk"
-
-
-class SeededJointPositions(LeafSystem):
-    """The iiwa's measured joint positions, or a seed before any status.
-
-    Inputs: ``position_measured`` (7, rad, from IiwaStatusReceiver, zeros
-    before any message) and ``iiwa_status`` (the Python lcmt_iiwa_status,
-    to know whether one has arrived).  Output ``iiwa_position_measured``
-    (7, rad): the measured positions once a status has arrived, else the
-    seed (a numeric parameter, :meth:`set_seed`; default ``seed``).  So the
-    gripper pose the controller reads at initialisation is where the arm
-    is, not the forward kinematics of zeros.
-    """
-
-    def __init__(self, seed):
-        super().__init__()
-        self._measured = self.DeclareVectorInputPort("position_measured", 7)
-        self._status = self.DeclareAbstractInputPort(
-            "iiwa_status", AbstractValue.Make(lcmt_iiwa_status()))
-        self._seed = self.DeclareNumericParameter(
-            BasicVector(np.asarray(seed, dtype=float)))
-        self.DeclareVectorOutputPort(
-            ports.IIWA_POSITION_MEASURED, 7, self._calc,
-            prerequisites_of_calc={self._measured.ticket(),
-                                   self._status.ticket(),
-                                   self.all_parameters_ticket()})
-
-    def set_seed(self, context, q):
-        """Sets the positions output before any status (rad, 7)."""
-        context.get_mutable_numeric_parameter(self._seed).SetFromVector(
-            np.asarray(q, dtype=float))
-
-    def _calc(self, context, output):
-        if self._status.Eval(context).num_joints:
-            output.SetFromVector(self._measured.Eval(context))
-        else:
-            output.SetFromVector(
-                context.get_numeric_parameter(self._seed).value())
 
 
 def edge_update(last_on: float, edges: float, command: float):
@@ -123,11 +89,15 @@ class VibrationEdgeSender(LeafSystem):
         self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
 
     def _update(self, context, discrete_state):
-        last_on, edges, _ = context.get_discrete_state(self._state).value()
+        last_on, edges, was_changed = context.get_discrete_state(
+            self._state).value()
         last_on, edges, changed = edge_update(
             last_on, edges, self._command.Eval(context)[0])
+        if not changed and was_changed < 0.5:
+            return EventStatus.DidNothing()
         discrete_state.get_mutable_vector(self._state).SetFromVector(
             [last_on, edges, 1.0 if changed else 0.0])
+        return EventStatus.Succeeded()
 
     def _publish(self, context):
         on, edges, changed = context.get_discrete_state(self._state).value()
@@ -150,13 +120,20 @@ class DrakeSignalPublisher(LeafSystem):
         self._lcm = lcm
         self._channel = channel
         self._coords = tuple(coords)
-        self._input = self.DeclareVectorInputPort("signal", len(self._coords))
+        # The bytes of encode_drake_signal, with the names encoded once.
+        n = len(self._coords)
+        head = messages.encode_drake_signal([0.0] * n, self._coords, 0)
+        self._prefix = head[:12]
+        self._names = head[12 + 8 * n:-8]
+        self._values = struct.Struct(f">{n}d")
+        self._input = self.DeclareVectorInputPort("signal", n)
         self.DeclarePeriodicPublishEvent(period, 0.0, self._publish)
 
     def _publish(self, context):
-        self._lcm.Publish(self._channel, messages.encode_drake_signal(
-            self._input.Eval(context), self._coords,
-            int(round(context.get_time() * 1000))), context.get_time())
+        now = context.get_time()
+        self._lcm.Publish(self._channel, b"".join((
+            self._prefix, self._values.pack(*self._input.Eval(context)),
+            self._names, struct.pack(">q", int(round(now * 1000))))), now)
 
 
 def make_kinematics(scenario) -> ArmKinematics:
@@ -165,40 +142,40 @@ def make_kinematics(scenario) -> ArmKinematics:
 
 
 def build_hardware_station(scenario, lcm, *, kinematics=None,
-                           add_lcm_interface: bool = True):
+                           add_lcm_interface: bool = False,
+                           plate_clock=time.time):
     """The hardware station Diagram for ``scenario`` on the DrakeLcm ``lcm``.
 
     Inputs: gripper_pose_command (3: q_e desired, m, m, rad),
     vibration_command (1).  Outputs: gripper_pose_measured (FK of the
     measured joints), object_pose_measured, object_pose_age,
-    vibration_state, and iiwa_position_measured (7, rad) and status_age
-    (s per watched channel).  The gripper command is rate limited in the
-    plane like the simulated gripper (scenario.actuator) before the IK.
+    vibration_state, and iiwa_position_measured (7, rad).  The gripper
+    command is rate limited in the plane like the simulated gripper
+    (scenario.actuator) before the IK.
     Before running, seed it from the arm's first status
     (:func:`seed_hardware_station`) so that the first joint command is where
     the arm is.  ``kinematics``: an ArmKinematics to share (default: one of
-    scenario.robot).
+    scenario.robot).  Its receivers pump the bus themselves;
+    ``add_lcm_interface`` adds Drake's LcmInterfaceSystem too (for other
+    LcmSubscriberSystems on the same bus).  ``plate_clock``: the
+    tracker's clock, s (default the wall clock: `vib2move tracker` stamps
+    frames with it; the loopback passes None, station time), against which
+    a plate pose's age is counted from its capture time.
     """
     config = scenario.hardware.validate()
     kin = kinematics or make_kinematics(scenario)
     builder = DiagramBuilder()
     hw = add_hardware_interfaces(builder, config, lcm,
-                                 add_lcm_interface=add_lcm_interface)
+                                 add_lcm_interface=add_lcm_interface,
+                                 plate_clock=plate_clock, iiwa_seed=kin.home)
     limiter = builder.AddNamedSystem(RATE_LIMITER, GripperActuator(
         scenario.actuator, initial_pose=scenario.task.gripper_start))
     ik = builder.AddNamedSystem(IIWA_IK, PlanarPoseToJoints(kinematics=kin))
-    measured = builder.AddNamedSystem(IIWA_MEASURED,
-                                      SeededJointPositions(kin.home))
+    measured = hw.iiwa_measured           # named IIWA_MEASURED
     fk = builder.AddNamedSystem(IIWA_FK, JointsToPlanarPose(kinematics=kin))
     builder.Connect(limiter.get_output_port(), ik.get_input_port())
     builder.Connect(ik.GetOutputPort(IIWA_POSITION_COMMAND),
                     hw.iiwa_guard.GetInputPort(IIWA_POSITION_COMMAND))
-    builder.Connect(
-        hw.iiwa_status_receiver.get_position_measured_output_port(),
-        measured.GetInputPort("position_measured"))
-    builder.Connect(
-        hw.python_subscribers[config.iiwa_status_channel].get_output_port(),
-        measured.GetInputPort("iiwa_status"))
     builder.Connect(measured.get_output_port(), fk.get_input_port())
 
     vibration = builder.AddNamedSystem("vibration_command", PassThrough(1))
@@ -217,10 +194,33 @@ def build_hardware_station(scenario, lcm, *, kinematics=None,
                          ports.VIBRATION_STATE)
     builder.ExportOutput(measured.get_output_port(),
                          ports.IIWA_POSITION_MEASURED)
-    builder.ExportOutput(hw.watchdog.get_output_port(), "status_age")
     diagram = builder.Build()
     diagram.set_name("hardware_station")
     return diagram
+
+
+def channel_receivers(station) -> dict:
+    """The LcmChannelReceivers of a hardware station Diagram (or any
+    Diagram holding one), by channel."""
+    found = {}
+    for system in station.GetSystems():
+        if isinstance(system, LcmChannelReceiver):
+            found[system.channel] = system
+        elif hasattr(system, "GetSystems"):
+            found.update(channel_receivers(system))
+    return found
+
+
+def rejected_counts(station, root_context) -> dict:
+    """{channel: {kind: count}} of what the station's receivers rejected
+    so far (channels with no rejections left out)."""
+    out = {}
+    for channel, receiver in channel_receivers(station).items():
+        counts = receiver.rejected(receiver.GetMyContextFromRoot(
+            root_context))
+        if counts:
+            out[channel] = counts
+    return out
 
 
 def seed_hardware_station(station, station_context, q_measured):
@@ -246,15 +246,19 @@ def seed_hardware_station(station, station_context, q_measured):
 
 
 def wait_for_iiwa_status(lcm, config, timeout: float):
-    """The measured joint positions (rad, 7) of the first lcmt_iiwa_status
-    on ``config.iiwa_status_channel``, pumping ``lcm`` for up to
-    ``timeout`` s of wall clock.  StatusTimeoutError naming the channel
-    when none comes."""
-    got = []
+    """The measured joint positions (rad, 7) of the first valid
+    lcmt_iiwa_status (7 joints, finite) on ``config.iiwa_status_channel``,
+    pumping ``lcm`` for up to ``timeout`` s of wall clock; invalid ones are
+    skipped.  StatusTimeoutError naming the channel when none comes."""
+    got, rejected = [], {}
 
     def on_status(data):
-        if not got:
-            got.append(lcmt_iiwa_status.decode(data))
+        if got:
+            return
+        try:
+            got.append(check_iiwa_status(data)[1])
+        except Rejected as why:
+            rejected[why.kind] = rejected.get(why.kind, 0) + 1
 
     lcm.Subscribe(config.iiwa_status_channel, on_status)
     start = time.monotonic()
@@ -266,14 +270,10 @@ def wait_for_iiwa_status(lcm, config, timeout: float):
         if elapsed >= timeout:
             raise StatusTimeoutError(
                 config.iiwa_status_channel, "lcmt_iiwa_status", elapsed,
-                timeout, "Is drake-iiwa-driver running (FRI connected) and "
-                "on the same LCM URL?", ever=False)
+                timeout, HINTS["iiwa_status_channel"], ever=False,
+                rejected=rejected)
         lcm.HandleSubscriptions(10)
-    status = got[0]
-    if status.num_joints != 7:
-        raise ValueError(f"{config.iiwa_status_channel}: the iiwa status "
-                         f"has {status.num_joints} joints; expected 7")
-    return np.asarray(status.joint_position_measured, dtype=float)
+    return np.asarray(got[0], dtype=float)
 
 
 #: The program to check for each channel's first message, by config field.
@@ -318,3 +318,29 @@ def prepare_hardware_station(station, root_context, lcm, config, *,
     return seed_hardware_station(
         station, station.GetMyMutableContextFromRoot(root_context), q0)
 
+
+
+def stop_hardware_station(root_context, lcm, config, *, drivers=None,
+                          wait: bool = True) -> bool:
+    """The LCM side of every stop, after the simulator has stopped:
+    vibration off sent, then the relay's off status awaited, so that it is
+    on the bus (and in the log) before the log is closed.  The loopback's
+    simulated relay (in ``drivers``) answers at once; a real relay within
+    its heartbeat timeout plus one status period (``wait``: False when no
+    heartbeat ever went out, so nothing to wait for).  Returns whether an
+    off status arrived."""
+    now = root_context.get_time()
+    send_vibration_off(lcm, config, now)
+    lcm.HandleSubscriptions(0)
+    timeout = (config.relay.heartbeat_timeout + config.relay.status_period
+               if wait else 0.0)
+    if drivers is not None:
+        try:
+            relay = drivers.GetSubsystemByName("relay")
+        except RuntimeError:           # no simulated relay: none answers
+            relay = None
+        if relay is not None:
+            relay.respond_now(relay.GetMyMutableContextFromRoot(
+                root_context))
+        timeout = 0.0                  # the simulation does not go on
+    return await_relay_off(lcm, config, timeout)

@@ -45,7 +45,9 @@ Logic lives in plain functions (:func:`planar_twist`, :func:`patch_moments`,
 :func:`erm_actuation`, ...); the systems call them.
 """
 
-from vib2move_drake.physics.experiments import (PulseResult, fit_slide_speed,
+from vib2move_drake.physics.experiments import (IDENTIFY_C_VALUES,
+                                                PulseResult, fit_slide_speed,
+                                                identify_model,
                                                 model_twist_angle,
                                                 physics_model_bench,
                                                 physics_table_i,
@@ -65,7 +67,8 @@ __all__ = [
     "X_WP", "actuator_layout", "build_model", "contact_patches",
     "patch_moments",
     "PhysicsPlate", "erm_actuation",
-    "PulseResult", "fit_slide_speed", "model_twist_angle",
+    "IDENTIFY_C_VALUES", "PulseResult", "fit_slide_speed", "identify_model",
+    "model_twist_angle",
     "physics_model_bench", "physics_table_i", "planar_twist",
     "predict_pulses", "pulse_errors", "random_starts", "run_pulse_starts",
     "run_pulses", "sample_pulse_starts", "twist_angle",

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import multiprocessing
 import time
 
 import numpy as np
@@ -74,8 +73,9 @@ class PulseResult:
     """One vibration pulse on the physics plant (m, m, rad; s).
 
     ``q_r_before`` after the pre-hold, ``q_r_after`` after the post-hold;
-    ``theta_e`` the gripper angle; ``sim_time`` and ``wall_time`` the
-    simulated and wall-clock seconds of the whole pulse.
+    ``theta_e`` the gripper angle; ``sim_time``, ``wall_time`` and
+    ``cpu_time`` the simulated, wall-clock and CPU seconds of the whole
+    pulse.
     """
     q_r_start: np.ndarray
     theta_e: float
@@ -84,6 +84,7 @@ class PulseResult:
     q_r_after: np.ndarray
     sim_time: float
     wall_time: float
+    cpu_time: float = math.nan
 
 
 def run_pulses(plate: PhysicsPlate, starts, duration: float, *,
@@ -112,6 +113,7 @@ def run_pulses(plate: PhysicsPlate, starts, duration: float, *,
         plate.set_state(context, (0.0, 0.0, theta_e), q_r)
         simulator = Simulator(plate, context)
         start = time.perf_counter()
+        cpu = time.process_time()
         simulator.AdvanceTo(hold)
         before = finger.Eval(context).copy()
         vibration.GetMutableData().set_value(np.array([1.0]))
@@ -122,7 +124,8 @@ def run_pulses(plate: PhysicsPlate, starts, duration: float, *,
         out.append(PulseResult(np.asarray(q_r, float), float(theta_e),
                                duration, before, after,
                                2 * hold + duration,
-                               time.perf_counter() - start))
+                               time.perf_counter() - start,
+                               time.process_time() - cpu))
     return out
 
 
@@ -283,10 +286,9 @@ def sample_pulse_starts(plate_ids, params: PhysicsPlantParams, count: int,
     return out
 
 
-def _pulse_job(job):
-    """Worker: runs the pulses of one (plate_id, params, starts, duration)
-    job on the process's cached PhysicsPlate; list of PulseResult."""
-    plate_id, params, starts, duration = job
+def _pulse_job(plate_id, params, starts, duration):
+    """Worker: runs the pulses of one job on the process's cached
+    PhysicsPlate; list of PulseResult."""
     # PhysicsPlantParams is mutable (unhashable): key on its values.
     key = (plate_id, dataclasses.astuple(params))
     if key not in _WORKER_PLATES:
@@ -295,13 +297,13 @@ def _pulse_job(job):
 
 
 def run_pulse_starts(starts, params: PhysicsPlantParams, duration: float, *,
-                     processes: int = 2, progress: bool = True,
-                     chunk: int = 2):
+                     engine=None, progress: bool = True, chunk: int = 2):
     """Runs one pulse of ``duration`` s from each (plate_id, q_r, theta_e)
-    of ``starts`` on ``processes`` worker processes ("spawn"), ``chunk``
-    pulses per job, with a tqdm progress bar; PulseResults in the order of
-    ``starts``."""
-    check_range("processes", processes, 1, 64, "")
+    of ``starts`` on ``engine`` (a :class:`vib2move_drake.bench.Engine`;
+    default this process), ``chunk`` pulses per task, with a tqdm progress
+    bar; PulseResults in the order of ``starts``.  Each worker builds one
+    PhysicsPlate per plate and parameters and reuses it."""
+    from vib2move_drake.bench import Engine
     jobs, slots = [], []
     for plate_id in sorted({s[0] for s in starts}):
         mine = [i for i, s in enumerate(starts) if s[0] == plate_id]
@@ -316,21 +318,19 @@ def run_pulse_starts(starts, params: PhysicsPlantParams, duration: float, *,
         bar = tqdm(total=len(starts), unit="pulse", desc="physics pulses")
     out = [None] * len(starts)
 
-    def collect(part, results):
-        for i, result in zip(part, results):
+    def collect(j, results):
+        for i, result in zip(slots[j], results):
             out[i] = result
         if bar:
-            bar.update(len(part))
+            bar.update(len(slots[j]))
 
-    if processes <= 1:
-        for part, job in zip(slots, jobs):
-            collect(part, _pulse_job(job))
-    else:
-        with multiprocessing.get_context("spawn").Pool(processes) as pool:
-            for part, results in zip(slots, pool.imap(_pulse_job, jobs)):
-                collect(part, results)
-    if bar:
-        bar.close()
+    engine = engine or Engine(workers=0)
+    try:
+        with engine:
+            engine.map(_pulse_job, jobs, on_result=collect)
+    finally:
+        if bar:
+            bar.close()
     return out
 
 
@@ -338,7 +338,7 @@ def physics_table_i(model: LimitSurfaceParams, *, plate_ids=range(1, 7),
                     pulses: int = 120, fit_pulses: int = 40,
                     duration: float = 0.1, seed: int = 0,
                     params: PhysicsPlantParams | None = None,
-                    processes: int = 2, progress: bool = True,
+                    engine=None, progress: bool = True,
                     model_period: float = 0.002) -> dict:
     """The paper's Table I with the physics plant as the hardware.
 
@@ -351,7 +351,9 @@ def physics_table_i(model: LimitSurfaceParams, *, plate_ids=range(1, 7),
     ``baseline`` (RMSE of predicting no motion), ``per_plate`` rows (plate,
     pulses, rmse_position, rmse_orientation with the common speed,
     slide_speed fitted on that plate's ``fit_pulses`` fit pulses or nan),
-    ``sim_per_wall`` (simulated s per wall s of one process).
+    ``sim_per_wall`` and ``sim_per_cpu`` (simulated s per wall s / CPU s
+    of one worker).  The pulses run on ``engine`` (a
+    :class:`vib2move_drake.bench.Engine`; default this process).
     """
     params = (PhysicsPlantParams() if params is None else params).validate()
     check_range("pulses", pulses, 1, 100000, "")
@@ -362,8 +364,8 @@ def physics_table_i(model: LimitSurfaceParams, *, plate_ids=range(1, 7),
         get_plate(plate_id)
     starts = sample_pulse_starts(plate_ids, params, fit_pulses + pulses,
                                  seed)
-    results = run_pulse_starts(starts, params, duration,
-                               processes=processes, progress=progress)
+    results = run_pulse_starts(starts, params, duration, engine=engine,
+                               progress=progress)
     fit, test = results[:fit_pulses], results[fit_pulses:]
     speed = fit_slide_speed(fit, model, model_period)
     predicted = predict_pulses(test, model, speed, model_period)
@@ -388,4 +390,71 @@ def physics_table_i(model: LimitSurfaceParams, *, plate_ids=range(1, 7),
                 fit_pulses=fit_pulses, duration=duration, c=model.c,
                 time_step=params.time_step,
                 sim_per_wall=sum(p.sim_time for p in results)
-                / sum(p.wall_time for p in results))
+                / sum(p.wall_time for p in results),
+                sim_per_cpu=sum(p.sim_time for p in results)
+                / sum(p.cpu_time for p in results))
+
+
+# ----------------------------------------------------------------------------
+# The planner's model identified on the plant.
+
+#: The torque factors :func:`identify_model` tries.
+IDENTIFY_C_VALUES = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+
+
+def identify_model(model: LimitSurfaceParams, *, plate_ids=range(1, 7),
+                   pulses_per_plate: int = 8, duration: float = 0.1,
+                   seed: int = 0, params: PhysicsPlantParams | None = None,
+                   engine=None, progress: bool = True,
+                   c_values=IDENTIFY_C_VALUES,
+                   model_period: float = 0.002) -> dict:
+    """The limit-surface model fitted to the physics plant, per plate.
+
+    ``pulses_per_plate`` single pulses of ``duration`` s from random held
+    poses (:func:`random_starts`) on each plate of ``plate_ids``.  For each
+    c of ``c_values`` the slide speed is fitted per plate (the plant's
+    slide speed grows with the plate's weight against the grip); the c
+    kept is the one with the smallest sum over the plates of the position
+    and orientation RMSE, each divided by the no-motion baseline's.
+    Returns (SI): ``c``, ``plates`` {plate_id: {slide_speed m/s,
+    rmse_position m, rmse_orientation rad, baseline (m, rad)}} at that c,
+    ``rows`` (c, score, rmse_position, rmse_orientation over all pulses),
+    ``sim_per_cpu``.
+    """
+    params = (PhysicsPlantParams() if params is None else params).validate()
+    check_range("pulses_per_plate", pulses_per_plate, 1, 10000, "")
+    plate_ids = list(plate_ids)
+    starts = []
+    for plate_id in plate_ids:
+        rng = np.random.default_rng([seed, 7, plate_id])
+        starts += [(plate_id, q, th) for q, th in random_starts(
+            get_plate(plate_id), params, pulses_per_plate, rng)]
+    results = run_pulse_starts(starts, params, duration, engine=engine,
+                               progress=progress)
+    by_plate = {p: [r for r, s in zip(results, starts) if s[0] == p]
+                for p in plate_ids}
+    baselines = {p: pulse_errors(mine, np.array([r.q_r_before
+                                                 for r in mine]))
+                 for p, mine in by_plate.items()}
+    rows, fits = [], {}
+    for c in c_values:
+        ls = dataclasses.replace(model, c=c)
+        plates, score, predicted, measured = {}, 0.0, [], []
+        for p, mine in by_plate.items():
+            speed = fit_slide_speed(mine, ls, model_period)
+            guess = predict_pulses(mine, ls, speed, model_period)
+            pos, ang = pulse_errors(mine, guess)
+            score += pos / baselines[p][0] + ang / baselines[p][1]
+            plates[p] = dict(slide_speed=speed, rmse_position=pos,
+                             rmse_orientation=ang, baseline=baselines[p])
+            predicted.append(guess)
+            measured += mine
+        pos, ang = pulse_errors(measured, np.concatenate(predicted))
+        rows.append(dict(c=c, score=score, rmse_position=pos,
+                         rmse_orientation=ang))
+        fits[c] = plates
+    best = min(rows, key=lambda r: r["score"])
+    return dict(c=best["c"], plates=fits[best["c"]], rows=rows,
+                pulses_per_plate=pulses_per_plate, duration=duration,
+                sim_per_cpu=sum(p.sim_time for p in results)
+                / sum(p.cpu_time for p in results))

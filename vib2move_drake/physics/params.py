@@ -37,7 +37,14 @@ class PhysicsPlantParams:
         pad_thickness: thickness of each pad along its normal, m.
         pad_shape: "cylinder" (flat face) or "dome" (flattened ellipsoid).
         pad_modulus: hydroelastic modulus of the pad, Pa.
-        pad_resolution: tetrahedral mesh size of the pad, m.
+        pad_resolution: tetrahedral mesh size of the pad (and resolution
+            hint of the plate's rigid mesh), m.  It sets the cost: the
+            hydroelastic contact surfaces take about half of each step.
+            7.5 mm (half the pad radius) is the default picked by
+            examples/physics_convergence.py: 1.8x the speed of 3 mm
+            (0.16 instead of 0.09 simulated s per CPU s), its slide per
+            pulse within 0.001 mm / 0.3 deg of 3 mm's at the same time step
+            (the 0.2 ms time step itself is 0.15 mm / 0.5 deg from 0.1 ms).
         pad_mass: mass of each pad's moving part (with its motor), kg.
         shear_stiffness: the pad's tangential stiffness to the finger, N/m.
         shear_damping: its tangential damping, N s/m.
@@ -71,7 +78,7 @@ class PhysicsPlantParams:
     pad_thickness: float = 0.004
     pad_shape: str = "cylinder"
     pad_modulus: float = 5e5
-    pad_resolution: float = 0.003
+    pad_resolution: float = 0.0075
     pad_mass: float = 0.003
     shear_stiffness: float = 1e5
     shear_damping: float = 2.0

@@ -1,0 +1,213 @@
+"""The precise planner: the physical facts it relies on (the swept-area
+rule, the zero-torque outward pulse, the identifiability of the plate's
+parameters from a zig-zag), its refusals, the camera's correlated error,
+and its place in the scenario and the controller."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from vib2move_drake import estimation, limit_surface, precise_planner as pp
+from vib2move_drake.controller import build_controller
+from vib2move_drake.planner import PlannerParams, check_goal, hang_angle
+from vib2move_drake.plates import get_plate
+from vib2move_drake.scenario import load_scenario
+from vib2move_drake.sim_station import PoseBias, PoseSensorConfig
+
+
+@pytest.mark.parametrize("offset", [(0.0, 0.0), (0.0015, -0.001)])
+def test_swept_area_rule_holds_for_any_path_tilt_and_speed(offset):
+    model = limit_surface.LimitSurfaceParams(pressure_centre=list(offset))
+    path = [(0.01, 0.03, 0.2)]
+    for theta, delta in ((0.3, 5e-5), (1.0, 2e-5), (-0.5, 8e-5),
+                         (0.8, 5e-5)):
+        segment = limit_surface.predict_path(path[-1], theta, model, delta,
+                                             120)
+        path.extend(segment[1:])
+    path = np.array(path)
+    area = limit_surface.swept_area(
+        limit_surface.pressure_centre_path(path, model))
+    turned = path[-1, 2] - path[0, 2]
+    assert abs(turned) > 0.1
+    assert limit_surface.swept_area_turn(area, model) == pytest.approx(
+        turned, rel=0.015)
+
+
+def test_zero_torque_outward_pulse_slides_along_the_ray_without_turning():
+    params = pp.PrecisePlannerParams().validate()
+    x = np.array([0.0012, -0.0008, 0.1, 0.0, 0.0])
+    b = pp.belief(params, x)
+    q = (0.006, 0.02, 0.3)
+    goal = (0.0, 0.0, 0.3)
+    # The centre of mass straight below the pressure centre: no torque.
+    theta = hang_angle(q, b.model.pressure_centre)
+    end = pp.roll(q, theta, 0.1, b, params)
+    assert end[2] == pytest.approx(q[2], abs=1e-9)
+    before, after = pp.pressure_point(q, b), pp.pressure_point(end, b)
+    # C moves straight out along its ray from the centre of mass ...
+    cross = before[0] * after[1] - before[1] * after[0]
+    assert abs(cross) < 1e-9
+    assert math.hypot(*after) - math.hypot(*before) == pytest.approx(
+        b.speed * 0.1, rel=0.02)
+    del goal
+
+
+def test_zigzag_pulses_identify_the_offset_and_rc():
+    params = pp.PrecisePlannerParams().validate()
+    truth_x = np.array([0.0015, 0.0, math.log(1.15), math.log(0.9), 0.0])
+    truth = pp.belief(params, truth_x)
+    rng = np.random.default_rng(1)
+    records, q, zig = [], (0.02, -0.03, 0.1), 1
+    for _ in range(14):
+        centre = truth.model.pressure_centre
+        theta = pp.aim_above(q, (0.0, 0.0), centre) + zig * math.radians(10)
+        zig = -zig
+        end = estimation.pulse_end(q, theta, 0.1, truth.model, truth.speed,
+                                   0.002)
+        seen = tuple(np.array(end) + rng.normal(0, [3e-4, 3e-4, 0.003]))
+        records.append(estimation.PulseRecord(q, theta, 0.1, seen))
+        q = seen
+    x = estimation.fit(records, params.model, params.slide_speed_estimate,
+                       weights=pp.fit_weights(params),
+                       free=[True, True, True, True, False])
+    # The offset across the line to the centre of mass (horizontal in P,
+    # the centre of mass being above the pad), r c and the speed.  (The
+    # offset along that line has no lever here: stage 2's probes find it.)
+    theta = np.mean([r.theta for r in records])
+
+    def across(v):
+        return math.cos(theta) * v[0] - math.sin(theta) * v[1]
+    assert across(x) == pytest.approx(across(truth_x), abs=3e-4)
+    assert math.exp(x[2]) == pytest.approx(1.15, rel=0.06)
+    assert math.exp(x[3]) == pytest.approx(0.9, rel=0.03)
+
+
+def test_refuses_what_it_cannot_do_and_names_the_condition():
+    params = pp.PrecisePlannerParams().validate()
+    plate = get_plate(1)
+    with pytest.raises(ValueError, match="over the edge"):
+        check_goal(plate, (0.0, -0.03, 0.0), (0.04, 0.0, 0.0), params)
+    with pytest.raises(ValueError, match="lever arm"):
+        check_goal(plate, (0.0, -0.03, 0.0), (0.005, 0.005, 0.5), params)
+    with pytest.raises(ValueError, match="stage 2 .goal point. needs"):
+        check_goal(plate, (0.0, -0.03, 0.0), (0.0, -0.04, 0.0), params)
+    check_goal(plate, (0.0, -0.04, 0.0), (0.01, 0.03, 0.3), params)
+    # The paper's planner keeps its own check (no min_lever field there).
+    check_goal(plate, (0.0, -0.04, 0.0), (0.01, 0.03, 0.3),
+               PlannerParams().validate())
+    with pytest.raises(ValueError, match="aim_position"):
+        pp.PrecisePlannerParams(aim_position=0.01).validate()
+    with pytest.raises(ValueError, match="frames"):
+        pp.PrecisePlannerParams(frames=0).validate()
+
+
+def test_camera_bias_is_seeded_pose_dependent_and_not_averaged_away():
+    config = PoseSensorConfig()
+    bias = PoseBias(config, seed=3)
+    poses = np.random.default_rng(0).uniform(-0.1, 0.1, (4000, 3))
+    values = bias(poses)
+    rms = np.sqrt(np.mean(values ** 2, axis=0))
+    assert rms[:2] == pytest.approx([config.bias_position] * 2, rel=0.35)
+    assert rms[2] == pytest.approx(config.bias_angle, rel=0.35)
+    # The same pose: the same error (so averaging images keeps it); a
+    # nearby pose a nearly equal one; another seed another field.
+    q = np.array([0.01, 0.02, 0.3])
+    np.testing.assert_array_equal(bias(q), bias(q))
+    near = bias(q + [2e-4, 0.0, 0.0])
+    assert np.abs(near - bias(q))[0] < 0.1 * config.bias_position
+    assert not np.allclose(PoseBias(config, seed=4)(q), bias(q))
+    off = PoseBias(PoseSensorConfig(bias_position=0.0, bias_angle=0.0), 3)
+    np.testing.assert_array_equal(off(q), np.zeros(3))
+
+
+def test_scenario_selects_either_planner_by_tag():
+    # The paper's planner stays the default until the precise one beats
+    # it on the bench (RMSE and share within 3 mm & 1 deg).
+    assert type(load_scenario().planner) is PlannerParams
+    precise = load_scenario(text="{planner: !PrecisePlannerParams {}}")
+    assert isinstance(precise.planner, pp.PrecisePlannerParams)
+    paper = load_scenario(text="{planner: !PlannerParams {}}").planner
+    assert type(paper) is PlannerParams
+    assert load_scenario("sim_physics").planner.slide_speed_estimate == \
+        0.0168
+
+
+def test_zigzag_stays_symmetric_near_the_range_end():
+    # An unbalanced zig-zag turns the plate one way every pulse and the
+    # angle to the centre runs off the range: near the range's end the
+    # zig-zag shrinks on both sides instead.
+    params = pp.PrecisePlannerParams().validate()
+    q = (0.012, -0.024, -0.65)         # the centre needs about -1.11 rad
+    aim = pp.aim_above(q, (0.0, 0.0))
+    assert aim - params.zigzag_tilt < params.angle_min
+    angles = []
+    memory = pp.PreciseMemory(stage=1, hold_xy=(0.0, 0.0))
+    for _ in range(2):
+        memory = pp.decide(memory, 0.0, q, aim, get_plate(1), (0.0, 0.03,
+                           -0.5), params)
+        angles.append(memory.target_angle)
+        memory = dataclasses.replace(memory, phase="observe")
+    assert angles[0] - aim == pytest.approx(aim - angles[1], abs=1e-9)
+    assert min(angles) >= params.angle_min
+
+
+def test_stage_two_goes_straight_when_its_aim_needs_the_range_end():
+    # The turn's start S for a big turn can need an angle at the range's
+    # end, where the plate turns so that it needs a larger one (it runs
+    # away): then stage 2 aims along the goal's ray.
+    params = pp.PrecisePlannerParams().validate()
+    b = pp.belief(params)
+    goal = (0.0171, 0.0155, math.radians(-13.0))
+    q = (0.0016, 0.0028, math.radians(27.0))
+    target = pp.turn_start(q[2], goal, b, params, get_plate(5))
+    assert not pp.in_range(pp.travel_angle(q, target, b, params), params,
+                           params.travel_margin)
+    memory = pp.PreciseMemory(stage=2, hold_xy=(0.0, 0.0), probed=9)
+    going = pp.decide(memory, 0.0, q, 1.3, get_plate(5), goal, params)
+    assert going.direct
+    assert going.target == pytest.approx(pp.approach_aim(goal, params, b))
+    # ... which here needs less of the range (not all of its margin: phi
+    # has drifted since the goal check; the goal check holds the start's).
+    assert going.target_angle < pp.travel_angle(q, target, b, params)
+    assert pp.in_range(going.target_angle, params)
+
+
+def test_no_finishing_pulse_takes_the_pad_off_the_plate():
+    params = pp.PrecisePlannerParams().validate()
+    b = pp.belief(params)
+    plate = get_plate(6)                   # 50 mm wide: x within 10 mm
+    goal = (0.0095, 0.03, 0.0)
+    q = (0.0085, 0.026, 0.004)
+    theta, duration, _, _ = pp.finish_pulse(q, goal, b, params, plate)
+    if theta is not None:
+        end = pp.roll(q, theta, duration, b, params)
+        assert pp.pad_ok(end, plate, params)
+    assert not pp.pad_ok((0.0125, 0.0, 0.0), plate, params)
+
+
+@pytest.mark.parametrize("params", [pp.PrecisePlannerParams(),
+                                    PlannerParams()])
+def test_both_controllers_export_the_same_ports(params):
+    diagram = build_controller(get_plate(1), (0.01, 0.03, 0.3), params)
+    outputs = {diagram.get_output_port(i).get_name()
+               for i in range(diagram.num_output_ports())}
+    inputs = {diagram.get_input_port(i).get_name()
+              for i in range(diagram.num_input_ports())}
+    assert outputs == {"gripper_pose_command", "vibration_command", "stage"}
+    assert inputs == {"gripper_pose_measured", "object_pose_measured",
+                      "object_pose_age", "vibration_state"}
+
+
+def test_done_means_the_measured_pose_is_within_the_aims():
+    params = pp.PrecisePlannerParams().validate()
+    memory = pp.PreciseMemory(stage=3, hold_xy=(0.0, 0.0))
+    goal = (0.0, 0.025, 0.0)
+    done = pp.decide(memory, 1.0, (0.0, 0.0248, 0.001), 0.0,
+                     get_plate(1), goal, params)
+    assert done.stage == 4
+    going = pp.decide(memory, 1.0, (0.0, 0.021, 0.0), 0.0, get_plate(1),
+                      goal, params)
+    assert going.stage == 3 and going.phase == "turn"
+    assert going.pulse_length > 0

@@ -1,0 +1,984 @@
+"""A planner well past the paper's: the same two primitives (turn the
+gripper with the plate stuck; vibrate with the gripper still), the same
+angle range, but it identifies the plate as it goes and plans every pulse
+with the identified model.  ``docs/model.md`` ("The precise planner")
+describes it; the paper's planner (:mod:`vib2move_drake.planner`) stays as
+it was.
+
+Stages (the ``stage`` output uses :class:`~vib2move_drake.planner.Stage`):
+
+1. CENTRE: slide the finger to the centre of mass, the gripper angle
+   zig-zagging +-``zigzag_tilt`` about the angle that puts the centre of
+   mass above the (estimated) pressure centre: the pulses' turns identify
+   the pressure-centre offset and r c (:mod:`vib2move_drake.estimation`).
+2. GOAL: slide out along the ray to the point S from which the model's
+   turn ends ``approach_distance`` short of the goal point on the line
+   through the centre of mass (:func:`turn_start`, a damped fixed point of
+   :func:`simulate_turn`), and land on S by a model search over angle x
+   pulse length (:func:`landing_pulse`).
+3. ORIENTATION: turn at up to ``turn_tilt`` from the hanging angle
+   (the tilt chosen each pulse so the model's turn ends nearest its aim),
+   then finish (:func:`finish_pulse`): one-pulse model-predictive control
+   whose terminal cost is the model's outward approach to the goal at zero
+   torque, so it chooses between approach pulses and small turns.
+4. DONE once the averaged measurement is within ``aim_position`` /
+   ``aim_angle`` of the goal (or nothing predicted helps and it is within
+   ``r_error`` / ``angle_tolerance``); FAILED with a reason otherwise.
+
+After every pulse the plate's parameters are refitted to every pulse so
+far.  Observations average ``frames`` camera images (the plate is stuck).
+"""
+
+# No `from __future__ import annotations`: yaml_load_typed reads the
+# params' field types at run time.
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from vib2move_drake import estimation, limit_surface, ports
+from vib2move_drake.planner import (STAGE, BasePlannerParams, PlannerParams, Stage,
+                                    StagePlanner, _check_int, aim_above,
+                                    goal_target, hang_angle)
+from vib2move_drake.plates import PlateSpec
+from vib2move_drake.se2 import wrap_angle
+from vib2move_drake.validation import check_range
+
+
+@dataclasses.dataclass
+class PrecisePlannerParams(BasePlannerParams):
+    """The precise planner's settings (SI), on top of the shared
+    :class:`~vib2move_drake.planner.BasePlannerParams` (``model``, ranges,
+    timing, ``r_error`` / ``angle_tolerance``: the tolerance a success must
+    meet).
+
+    Attributes:
+        aim_position, aim_angle: DONE when the averaged measurement is this
+            close to the goal, m, rad.
+        frames: camera images averaged per observation.
+        zigzag_tilt: stage 1's alternating tilt about its aim, rad.
+        centre_radius: stage 1 ends this close to the centre of mass, m.
+        min_centre_pulses: ... after at least this many pulses, or at
+            once within ``near_centre``, m.
+        turn_tilt: stage 3's largest tilt from the hanging angle, rad.
+        approach_distance: the turn aims to end this short of the goal
+            point on the line through the centre of mass, m.
+        landing_tolerance: stage 2 ends this close to its aim, m.
+        finish_angle: stage 3 hands over to the finishing control when the
+            remaining angle is below this, rad.
+        min_lever: the goal must be this far from the centre of mass when
+            it needs a turn, m.
+        travel_margin: stages 1 and 2 keep the angle they need this far
+            inside the range, rad: at the range's end the plate turns the
+            way that asks for a still larger angle (it runs away), so
+            stage 2 moves its aim S towards the goal's ray until its angle
+            has this room (:func:`feasible_target`).
+        pad_margin: no pulse is chosen whose model end puts the pad less
+            than this inside the plate's edge, m (negative: overhang).
+        probe_radius, probe_tilt, probe_pulse, probes: once stage 2 has
+            the finger this far (m) from the centre of mass, it makes
+            ``probes`` pulses of ``probe_pulse`` s tilted alternately
+            +-``probe_tilt`` (rad) from the hanging angle: their turns
+            identify the pressure centre's offset along the finger's line
+            to the centre of mass and r c at large tilts, which stage 1's
+            zig-zag (the offset across that line) cannot.
+        fixed_point_iterations, fixed_point_damping: :func:`turn_start`.
+        plan_dt: the time step of the planner's rollouts, s.
+        estimate: refit the plate's parameters after every pulse.
+        fit_anisotropy: estimate a2 too.
+        prior_offset, prior_scale: prior std of the pressure-centre offset,
+            m, and of the ln-scales.
+        offset_bound: the fit keeps the pressure-centre offset within
+            +-this per axis, m; rc_scale_min, rc_scale_max: and the r c
+            scale in this range (the physically plausible box).
+        forgetting: the fit weighs pulse i of n by forgetting^(n-1-i).
+        travel_pulse: stages 1 and 2 use pulses up to this long while far
+            from their aim, s.
+        travel_rotation_weight: stage 2's one-pulse model-predictive
+            control charges this many m per m of the pressure centre's
+            swing (predicted rotation times its distance from the centre
+            of mass) ...
+        travel_edge_weight: ... and this many m per rad an angle comes
+            inside ``travel_margin`` of a range end.
+        stage_guard: a stage that has made this many pulses switches
+            strategy (stage 1 hands over to stage 2, stage 2 goes direct,
+            stage 3 settles for the success tolerance or fails).
+    """
+    r_error: float = 0.003
+    angle_tolerance: float = math.radians(1.0)
+    settle_time: float = 0.05
+    time_budget: float = 90.0
+    max_stage_pulses: int = 120
+    aim_position: float = 0.0008
+    aim_angle: float = math.radians(0.3)
+    frames: int = 3
+    zigzag_tilt: float = math.radians(10.0)
+    centre_radius: float = 0.004
+    near_centre: float = 0.0025
+    min_centre_pulses: int = 4
+    turn_tilt: float = math.radians(75.0)
+    approach_distance: float = 0.003
+    landing_tolerance: float = 0.0008
+    finish_angle: float = math.radians(3.0)
+    min_lever: float = 0.015
+    travel_margin: float = math.radians(6.0)
+    pad_margin: float = -0.002
+    probe_radius: float = 0.012
+    probe_tilt: float = math.radians(60.0)
+    probe_pulse: float = 0.06
+    probes: int = 2
+    fixed_point_iterations: int = 6
+    fixed_point_damping: float = 0.8
+    plan_dt: float = 0.005
+    estimate: bool = True
+    fit_anisotropy: bool = True
+    prior_offset: float = 0.0025
+    prior_scale: float = 0.15
+    offset_bound: float = 0.0025
+    rc_scale_min: float = 0.7
+    rc_scale_max: float = 1.3
+    forgetting: float = 0.93
+    travel_pulse: float = 0.2
+    travel_rotation_weight: float = 0.5
+    travel_edge_weight: float = 0.02
+    stage_guard: int = 40
+
+    def validate(self) -> "PrecisePlannerParams":
+        super().validate()
+        check_range("aim_position", self.aim_position, 1e-5, self.r_error,
+                    "m")
+        check_range("aim_angle", self.aim_angle, 1e-5, self.angle_tolerance,
+                    "rad")
+        _check_int("frames", self.frames, 1, 30)
+        check_range("zigzag_tilt", self.zigzag_tilt, 0.0, 0.5, "rad")
+        check_range("centre_radius", self.centre_radius, 1e-4, 0.05, "m")
+        _check_int("min_centre_pulses", self.min_centre_pulses, 0, 100)
+        check_range("near_centre", self.near_centre, 0.0,
+                    self.centre_radius, "m")
+        check_range("turn_tilt", self.turn_tilt, 0.05, 1.5, "rad")
+        check_range("approach_distance", self.approach_distance, 0.0, 0.03,
+                    "m")
+        check_range("landing_tolerance", self.landing_tolerance, 1e-5,
+                    0.01, "m")
+        check_range("finish_angle", self.finish_angle, 1e-4, 0.5, "rad")
+        check_range("min_lever", self.min_lever, 0.0, 0.1, "m")
+        check_range("travel_margin", self.travel_margin, 0.0, 0.5, "rad")
+        check_range("pad_margin", self.pad_margin, -0.0075, 0.01, "m")
+        check_range("probe_radius", self.probe_radius, 0.0, 0.1, "m")
+        check_range("probe_tilt", self.probe_tilt, 0.0, 1.5, "rad")
+        check_range("probe_pulse", self.probe_pulse, self.update_period,
+                    1.0, "s")
+        _check_int("probes", self.probes, 0, 20)
+        _check_int("fixed_point_iterations", self.fixed_point_iterations,
+                   1, 50)
+        check_range("fixed_point_damping", self.fixed_point_damping, 0.05,
+                    1.0)
+        check_range("plan_dt", self.plan_dt, 1e-4, self.pulse_duration,
+                    "s")
+        check_range("prior_offset", self.prior_offset, 1e-5, 0.015, "m")
+        check_range("prior_scale", self.prior_scale, 1e-3, 2.0)
+        check_range("offset_bound", self.offset_bound, 0.0, 0.9 *
+                    self.model.pad_radius, "m")
+        check_range("rc_scale_min", self.rc_scale_min, 0.1, 1.0)
+        check_range("rc_scale_max", self.rc_scale_max, 1.0, 10.0)
+        check_range("forgetting", self.forgetting, 0.5, 1.0)
+        check_range("travel_pulse", self.travel_pulse,
+                    self.update_period, 1.0, "s")
+        check_range("travel_rotation_weight", self.travel_rotation_weight,
+                    0.0, 100.0)
+        check_range("travel_edge_weight", self.travel_edge_weight, 0.0,
+                    10.0, "m/rad")
+        _check_int("stage_guard", self.stage_guard, 1,
+                   self.max_stage_pulses)
+        return self
+
+
+# --- The model as the planner believes it ------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class Belief:
+    """The identified model: limit-surface parameters and sliding speed."""
+    model: limit_surface.LimitSurfaceParams
+    speed: float
+
+
+def belief(params: PrecisePlannerParams, x=None) -> Belief:
+    """The model of estimate ``x`` (:mod:`vib2move_drake.estimation`;
+    None: the nominal one)."""
+    x = np.zeros(estimation.SIZE) if x is None else x
+    return Belief(estimation.estimated_model(params.model, x),
+                  estimation.estimated_speed(params.slide_speed_estimate,
+                                             x))
+
+
+def fit_weights(params: PrecisePlannerParams) -> estimation.FitWeights:
+    p, s = params.prior_offset, params.prior_scale
+    weights = estimation.FitWeights(prior=[p, p, s, s, s],
+                                    forgetting=params.forgetting)
+    o = params.offset_bound
+    weights.lower[:3] = [-o, -o, math.log(params.rc_scale_min)]
+    weights.upper[:3] = [o, o, math.log(params.rc_scale_max)]
+    return weights
+
+
+def quantise(duration: float, params: PlannerParams) -> float:
+    """A pulse length the planner's update grid makes exactly: a whole
+    number (at least 1) of ``update_period``, s."""
+    return max(1, int(round(duration / params.update_period))) * \
+        params.update_period
+
+
+def clamp_angle(theta: float, params: PlannerParams) -> float:
+    return min(max(theta, params.angle_min), params.angle_max)
+
+
+def roll(q, theta: float, duration: float, b: Belief,
+         params: PrecisePlannerParams):
+    """The model's q_r after one pulse (angle clamped to the range)."""
+    return estimation.pulse_end(q, clamp_angle(theta, params), duration,
+                                b.model, b.speed, params.plan_dt)
+
+
+def _near(theta: float, reference: float) -> float:
+    """The representative of angle ``theta`` nearest ``reference``."""
+    return reference + float(wrap_angle(theta - reference))
+
+
+def turn_angle(q, goal_phi: float, b: Belief, params: PrecisePlannerParams,
+               tilt: float | None = None) -> float:
+    """Stage 3's gripper angle: the hanging angle tilted towards phi_g by
+    ``tilt`` (default ``turn_tilt``), less where the range ends."""
+    hang = _near(hang_angle(q, b.model.pressure_centre), 0.0)
+    sign = 1.0 if wrap_angle(goal_phi - q[2]) > 0 else -1.0
+    room = (params.angle_max - params.tilt_range_margin - hang if sign > 0
+            else hang - params.angle_min - params.tilt_range_margin)
+    tilt = params.turn_tilt if tilt is None else tilt
+    return hang + sign * max(min(tilt, room), 0.0)
+
+
+def turn_duration(q, theta: float, goal_phi: float, b: Belief,
+                  params: PrecisePlannerParams, limit: float) -> float:
+    """The model's time, s (at most ``limit``), for the plate to turn from
+    q to phi_g at gripper angle ``theta``."""
+    dt = params.plan_dt
+    need = float(wrap_angle(goal_phi - q[2]))
+    sign = math.copysign(1.0, need)
+    path = limit_surface.predict_path_floats(
+        q, clamp_angle(theta, params), b.model, b.speed * dt,
+        int(limit / dt + 1e-9))
+    before = 0.0
+    for k in range(1, len(path)):
+        turned = float(wrap_angle(path[k][2] - q[2])) * sign
+        if turned >= abs(need):
+            frac = (abs(need) - before) / max(turned - before, 1e-12)
+            return (k - 1 + frac) * dt
+        before = turned
+    return limit
+
+
+def simulate_turn(q, goal_phi: float, b: Belief,
+                  params: PrecisePlannerParams, tilt: float | None = None,
+                  max_pulses: int = 40):
+    """The model's stage-3 turn from q: pulses of ``max_turn_pulse`` at
+    :func:`turn_angle` (re-aimed after each), the last one ending at phi_g.
+    Returns the end q_r."""
+    q = tuple(float(v) for v in q)
+    for _ in range(max_pulses):
+        if abs(wrap_angle(goal_phi - q[2])) < 1e-4:
+            break
+        theta = turn_angle(q, goal_phi, b, params, tilt)
+        duration = turn_duration(q, theta, goal_phi, b, params,
+                                 params.max_turn_pulse)
+        q = roll(q, theta, duration, b, params)
+    return q
+
+
+def pressure_point(q, b: Belief):
+    """The pressure centre C of the finger pose q = (x, y, phi) as a point
+    of the plate (x, y), m: q's position plus R(phi) times C in E."""
+    cx, cy = b.model.pressure_centre
+    c, s = math.cos(q[2]), math.sin(q[2])
+    return (float(q[0]) + c * cx - s * cy, float(q[1]) + s * cx + c * cy)
+
+
+def approach_aim(goal, params: PrecisePlannerParams, b: Belief | None = None):
+    """Where the turn should end (the finger's x, y, m): with its pressure
+    centre ``approach_distance`` short of the goal's on the ray from the
+    centre of mass, so the finish slides it out along that ray at zero
+    torque (the centre of mass straight below C)."""
+    gx, gy = (float(goal[0]), float(goal[1])) if b is None else \
+        pressure_point(goal, b)
+    length = math.hypot(gx, gy)
+    if length < 1e-9:
+        return gx, gy
+    back = min(params.approach_distance, 0.5 * length)
+    ax, ay = gx - back * gx / length, gy - back * gy / length
+    if b is None:
+        return ax, ay
+    ox, oy = pressure_point((0.0, 0.0, goal[2]), b)
+    return ax - ox, ay - oy
+
+
+def turn_start(phi: float, goal, b: Belief, params: PrecisePlannerParams,
+               plate: PlateSpec | None = None):
+    """Stage 2's aim S (x, y), m: the point from which the model's turn
+    (:func:`simulate_turn`), starting at relative angle ``phi``, ends at
+    :func:`approach_aim`.  A damped fixed-point iteration; S is kept with
+    the pad on ``plate``."""
+    ax, ay = approach_aim(goal, params, b)
+    if abs(wrap_angle(goal[2] - phi)) < params.finish_angle:
+        return ax, ay
+    sx, sy = ax, ay
+    damping = params.fixed_point_damping
+    for _ in range(params.fixed_point_iterations):
+        end = simulate_turn((sx, sy, phi), goal[2], b, params)
+        sx += damping * (ax - end[0])
+        sy += damping * (ay - end[1])
+        if plate is not None:
+            half_x = plate.width / 2 - params.model.pad_radius
+            half_y = plate.height / 2 - params.model.pad_radius
+            sx, sy = min(max(sx, -half_x), half_x), min(max(sy, -half_y),
+                                                        half_y)
+    return sx, sy
+
+
+def travel_angle(q, target, b: Belief, params: PrecisePlannerParams
+                 ) -> float:
+    """Stage 2's gripper angle towards ``target`` (x, y): its
+    :func:`~vib2move_drake.planner.goal_target` point above the pressure
+    centre, rad."""
+    point = goal_target(q, target, params)
+    return _near(aim_above(q, point, b.model.pressure_centre), 0.0)
+
+
+def in_range(theta: float, params: PrecisePlannerParams,
+             margin: float = 0.0) -> bool:
+    return params.angle_min + margin <= theta <= params.angle_max - margin
+
+
+def feasible_target(q, target, fallback, b: Belief,
+                    params: PrecisePlannerParams):
+    """``target`` moved towards ``fallback`` (the goal's approach aim, on
+    the goal's ray, which the goal check keeps in range) just as far as
+    the angle towards it (:func:`travel_angle`) needs to keep
+    ``travel_margin`` from the range's ends.  At the range's end the
+    plate turns so that the angle needed grows: it would run away."""
+    margin = params.travel_margin
+    if in_range(travel_angle(q, target, b, params), params, margin):
+        return target
+    if not in_range(travel_angle(q, fallback, b, params), params, margin):
+        return fallback
+    lo, hi = 0.0, 1.0
+    dx, dy = target[0] - fallback[0], target[1] - fallback[1]
+    for _ in range(12):
+        mid = 0.5 * (lo + hi)
+        point = (fallback[0] + mid * dx, fallback[1] + mid * dy)
+        if in_range(travel_angle(q, point, b, params), params, margin):
+            lo = mid
+        else:
+            hi = mid
+    return fallback[0] + lo * dx, fallback[1] + lo * dy
+
+
+def pad_ok(q, plate: PlateSpec | None, params: PrecisePlannerParams
+           ) -> bool:
+    """Whether the model pose q keeps the pad at least ``pad_margin``
+    inside ``plate`` (always, without a plate)."""
+    return plate is None or float(plate.pad_margin(
+        q, params.model.pad_radius)) >= params.pad_margin
+
+
+def approach_rollout(q, goal, b: Belief, params: PrecisePlannerParams,
+                     max_pulses: int = 12):
+    """The model's finish from q: pulses that put the goal's pressure point
+    (:func:`pressure_point`) above the pressure centre (C slides straight
+    at it), each at most as
+    long as the remaining distance takes, until no pulse gets closer.
+    Returns the end q_r."""
+    q = tuple(float(v) for v in q)
+    gx, gy = float(goal[0]), float(goal[1])
+    target = pressure_point(goal, b)
+    dist = math.hypot(q[0] - gx, q[1] - gy)
+    for _ in range(max_pulses):
+        if dist < 1e-4:
+            break
+        theta = _near(aim_above(q, target, b.model.pressure_centre), 0.0)
+        duration = min(dist / b.speed, params.pulse_duration)
+        nxt = roll(q, theta, duration, b, params)
+        new = math.hypot(nxt[0] - gx, nxt[1] - gy)
+        if new >= dist - 1e-6:
+            break
+        q, dist = nxt, new
+    return q
+
+
+def finish_rollout(q, goal, b: Belief, params: PrecisePlannerParams):
+    """The model's finish from q: :func:`approach_rollout` to the goal
+    point, then a turn there to phi_g (:func:`simulate_turn`).  Turning
+    at the goal costs little position ((r c)^2 / L per radian), while a
+    position error across the ray costs much angle on the way in (the
+    swept area), so the finish fixes the position first."""
+    q = approach_rollout(q, goal, b, params)
+    if abs(wrap_angle(goal[2] - q[2])) > 0.2 * params.aim_angle:
+        q = simulate_turn(q, goal[2], b, params, max_pulses=4)
+    return q
+
+
+def goal_cost(q, goal, params: PrecisePlannerParams) -> float:
+    """(position error / aim_position)^2 + (angle error / aim_angle)^2."""
+    dp = math.hypot(q[0] - goal[0], q[1] - goal[1]) / params.aim_position
+    da = float(wrap_angle(q[2] - goal[2])) / params.aim_angle
+    return dp * dp + da * da
+
+
+def within(q, goal, position: float, angle: float) -> bool:
+    return (math.hypot(q[0] - goal[0], q[1] - goal[1]) < position
+            and abs(float(wrap_angle(q[2] - goal[2]))) < angle)
+
+
+def finish_pulse(q, goal, b: Belief, params: PrecisePlannerParams,
+                 plate: PlateSpec | None = None):
+    """The finishing control: the pulse (theta rad, duration s) whose model
+    outcome, followed by the model's :func:`finish_rollout`, ends nearest
+    the goal (:func:`goal_cost`), among approach pulses (the goal point
+    above the pressure centre, up to +-12 deg off) and turns at :func:`turn_angle`
+    either way; None when none beats stopping here.  Returns (theta,
+    duration, predicted cost, cost of stopping)."""
+    here = goal_cost(q, goal, params)
+    centre = b.model.pressure_centre
+    aim = _near(aim_above(q, pressure_point(goal, b), centre), 0.0)
+    dist = math.hypot(q[0] - goal[0], q[1] - goal[1])
+    up = params.update_period
+    longest = max(1, int(round(min(dist / b.speed, params.pulse_duration)
+                               / up)))
+    candidates = []
+    for offset in (-12, -6, -3, -1, 0, 1, 3, 6, 12):
+        for k in range(1, longest + 1):
+            candidates.append((aim + math.radians(offset), k * up))
+    for sign in (1.0, -1.0):
+        theta = turn_angle(q, q[2] + sign * 0.1, b, params)
+        for k in range(1, 16):
+            candidates.append((theta, k * up))
+    scored = []
+    for theta, duration in candidates:
+        after = roll(q, theta, duration, b, params)
+        if not pad_ok(after, plate, params):
+            continue
+        scored.append((goal_cost(finish_rollout(after, goal, b, params),
+                                 goal, params), duration, theta))
+    if not scored:
+        return None, None, here, here
+    best_cost = min(c for c, _, _ in scored)
+    if best_cost >= here:
+        return None, None, here, here
+    # Of the nearly best, the longest pulse (fewer pulses, less time).
+    near = [item for item in scored if item[0] <= best_cost + 0.5]
+    _, duration, theta = max(near, key=lambda item: (item[1], -item[0]))
+    return clamp_angle(theta, params), duration, best_cost, here
+
+
+def landing_pulse(q, target, b: Belief, params: PrecisePlannerParams,
+                  plate: PlateSpec | None = None):
+    """Stage 2's last pulse: (theta, duration, predicted distance, m) of the
+    angle (the target above the pressure centre +-6 deg) and length that
+    the model says end nearest ``target`` (x, y)."""
+    aim = _near(aim_above(q, target, b.model.pressure_centre), 0.0)
+    best = (aim, params.update_period, math.inf)
+    for offset in np.linspace(-6.0, 6.0, 9):
+        theta = clamp_angle(aim + math.radians(offset), params)
+        for k in range(1, 13):
+            duration = k * params.update_period
+            end = roll(q, theta, duration, b, params)
+            dist = math.hypot(end[0] - target[0], end[1] - target[1])
+            if dist < best[2] and pad_ok(end, plate, params):
+                best = (theta, duration, dist)
+    return best
+
+
+def edge_penalty(theta: float, params: PrecisePlannerParams) -> float:
+    """How far (rad) angle ``theta`` comes inside ``travel_margin`` of an
+    end of the range."""
+    room = min(theta - params.angle_min, params.angle_max - theta)
+    return max(0.0, params.travel_margin - room)
+
+
+def travel_pulse(q, target, b: Belief, params: PrecisePlannerParams,
+                 plate: PlateSpec | None = None):
+    """Stage 2's one-pulse model-predictive control while far from its
+    aim: of the angles about the one that puts ``target``'s lookahead point
+    above the pressure centre (+-12 deg) and pulse lengths up to
+    ``travel_pulse``, the (theta, duration) whose model end is nearest
+    ``target`` (x, y), charged ``travel_rotation_weight`` per m the
+    pressure centre swings with the predicted rotation and
+    ``travel_edge_weight`` per rad inside ``travel_margin`` of a range end
+    (where the plate runs away); pulses whose end takes the pad off the
+    plate are left out.  Returns (theta, duration, cost)."""
+    point = goal_target(q, target, params)
+    aim = _near(aim_above(q, point, b.model.pressure_centre), 0.0)
+    dist = math.hypot(q[0] - target[0], q[1] - target[1])
+    longest = min(params.travel_pulse, max(dist / b.speed,
+                                           params.update_period))
+    durations = sorted({quantise(f * longest, params)
+                        for f in (0.25, 0.5, 0.75, 1.0)})
+    best = None
+    for offset in (-12.0, -6.0, -3.0, 0.0, 3.0, 6.0, 12.0):
+        theta = clamp_angle(aim + math.radians(offset), params)
+        for duration in durations:
+            end = roll(q, theta, duration, b, params)
+            if not pad_ok(end, plate, params):
+                continue
+            swing = abs(float(wrap_angle(end[2] - q[2]))) * max(
+                math.hypot(end[0], end[1]), 0.005)
+            cost = (math.hypot(end[0] - target[0], end[1] - target[1])
+                    + params.travel_rotation_weight * swing
+                    + params.travel_edge_weight
+                    * edge_penalty(theta, params))
+            if best is None or cost < best[2] - 1e-6:
+                best = (theta, duration, cost)
+    if best is None:
+        return clamp_angle(aim, params), params.pulse_duration, math.inf
+    return best
+
+
+# --- Goal check ---------------------------------------------------------------
+
+def check_goal(plate: PlateSpec, start, goal, params: PrecisePlannerParams):
+    """Refuses what the precise planner cannot do, before anything moves
+    (ValueError naming the condition, mm and degrees): the pad off the
+    plate at start or goal; stage 1's angle at the start, stage 2's from
+    the centre, or the goal's hanging angle (its outward finish) outside
+    the range less ``angle_margin``; a goal that needs a turn less than
+    ``min_lever`` from the centre of mass."""
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    for name, q in (("start", start), ("goal", goal)):
+        if q.shape != (3,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"{name} must be a finite (x, y, phi) pose, "
+                             f"got {q!r}")
+    pad = params.model.pad_radius
+    for name, q in (("start", start), ("goal", goal)):
+        margin = float(plate.pad_margin(q, pad))
+        if margin < 0.0:
+            raise ValueError(
+                f"{name} {q[0]*1e3:.1f},{q[1]*1e3:.1f} mm puts the "
+                f"{pad*2e3:g} mm pad {-margin*1e3:.1f} mm over the edge of "
+                f"plate {plate.id} ({plate.width_mm:g} x "
+                f"{plate.height_mm:g} mm); the pad must lie fully on the "
+                f"plate")
+    centre = params.model.pressure_centre
+    lever = math.hypot(goal[0], goal[1])
+    turn = abs(float(wrap_angle(goal[2] - start[2])))
+    if turn >= params.angle_tolerance and lever < params.min_lever:
+        raise ValueError(
+            f"lever arm: goal point {goal[0]*1e3:.1f},{goal[1]*1e3:.1f} mm is "
+            f"{lever*1e3:.1f} mm from the plate's centre, less than the "
+            f"{params.min_lever*1e3:.1f} mm (min_lever) the precise planner "
+            f"needs to turn the plate by {math.degrees(turn):.1f} deg")
+    needed = []
+    if math.hypot(start[0], start[1]) >= params.centre_radius:
+        needed.append(("stage 1 (centre) at the start",
+                       aim_above(start, (0.0, 0.0), centre)))
+    if lever >= params.centre_radius:
+        needed.append(("stage 2 (goal point)", aim_above(
+            np.array([0.0, 0.0, start[2]]), goal[:2], centre)))
+        needed.append(("the finish at the goal", hang_angle(goal, centre)))
+    low = params.angle_min + params.angle_margin
+    high = params.angle_max - params.angle_margin
+    for what, angle in needed:
+        if not low <= angle <= high:
+            raise ValueError(
+                f"{what} needs gripper angle {math.degrees(angle):.1f} deg, "
+                f"outside the angle range [{math.degrees(params.angle_min):.1f}"
+                f", {math.degrees(params.angle_max):.1f}] deg less its "
+                f"{math.degrees(params.angle_margin):.0f} deg margin, i.e. "
+                f"[{math.degrees(low):.1f}, {math.degrees(high):.1f}] deg")
+
+
+# --- The mode machine ---------------------------------------------------------
+
+@dataclasses.dataclass(frozen=True)
+class PreciseMemory:
+    """The precise planner's abstract state (immutable).  ``stage``,
+    ``reason``, ``pulses`` and ``history`` mean what they mean in
+    :class:`~vib2move_drake.planner.PlannerMemory`.  ``phase`` is one of
+    "observe", "turn", "pulse", "settle", "stopped"."""
+    stage: int = int(Stage.CENTRE)
+    phase: str = "observe"
+    phase_start: float = 0.0
+    hold_xy: tuple = ()
+    target_angle: float = math.nan
+    turn_from: float = math.nan
+    pulse_length: float = 0.0
+    pulses: int = 0
+    stage_pulses: int = 0
+    history: tuple = ()
+    reason: str = ""
+    stale_since: float = math.nan
+    frames: tuple = ()               # q_r of this observation's images
+    last_capture: float = -math.inf  # capture time of the newest one, s
+    last_q_r: tuple = ()             # the last observation (averaged)
+    pending: tuple = ()              # (start q_r, theta) of the last pulse
+    pulse_start: float = 0.0
+    records: tuple = ()              # estimation.PulseRecord, every pulse
+    estimate: tuple = (0.0,) * estimation.SIZE
+    zig: int = 1
+    probed: int = 0                  # stage 2's probe pulses made
+    target: tuple = ()               # stage 2's aim S (x, y), m
+    direct: bool = False             # stage 2 aims along the goal's ray
+
+    def __deepcopy__(self, memo):
+        return self
+
+
+def _fail(memory, t, reason):
+    return dataclasses.replace(
+        memory, stage=int(Stage.FAILED), phase="stopped", reason=reason,
+        history=memory.history + ((int(Stage.FAILED), t, memory.pulses),))
+
+
+def _enter(memory, stage, t, **changes):
+    return dataclasses.replace(
+        memory, stage=int(stage), stage_pulses=0,
+        history=memory.history + ((int(stage), t, memory.pulses),),
+        **changes)
+
+
+def average_pose(frames):
+    """The mean of q_r frames (angles averaged about the first)."""
+    first = frames[0][2]
+    x = sum(f[0] for f in frames) / len(frames)
+    y = sum(f[1] for f in frames) / len(frames)
+    phi = first + sum(float(wrap_angle(f[2] - first)) for f in frames) / \
+        len(frames)
+    return (x, y, float(wrap_angle(phi)))
+
+
+def decide(memory: PreciseMemory, t: float, q, theta_e: float,
+           plate: PlateSpec, goal, params: PrecisePlannerParams):
+    """The decision at an observation q (averaged q_r): the memory with the
+    stage transitions made and, unless the run ended, the next pulse's
+    ``target_angle`` and ``pulse_length`` set (phase "turn")."""
+    b = belief(params, memory.estimate)
+    centre = b.model.pressure_centre
+    for _ in range(4):
+        stage = Stage(memory.stage)
+        if stage == Stage.CENTRE:
+            # Near the centre the angle to it is ill-conditioned: a
+            # zig-zag pulse there may throw the finger anywhere.
+            dist = math.hypot(q[0], q[1])
+            if (dist < params.centre_radius and (
+                    memory.stage_pulses >= params.min_centre_pulses
+                    or dist < params.near_centre)) or \
+                    memory.stage_pulses >= params.stage_guard:
+                # (The guard: a stage 1 that does not converge hands over;
+                # stage 2 plans from wherever the finger is.)
+                memory = _enter(memory, Stage.GOAL, t, target=())
+                continue
+            aim = _near(aim_above(q, (0.0, 0.0), centre), 0.0)
+            # The zig-zag stays symmetric (an unbalanced one turns the
+            # plate one way every pulse): smaller near the range's ends.
+            margin = params.tilt_range_margin
+            tilt = max(0.0, min(params.zigzag_tilt,
+                                aim - params.angle_min - margin,
+                                params.angle_max - margin - aim))
+            theta = aim + memory.zig * tilt
+            duration = min(params.travel_pulse, max(
+                params.pulse_duration,
+                (dist - params.centre_radius) / b.speed))
+            return _pulse(memory, t, _near(theta, theta_e), duration,
+                          params, zig=-memory.zig)
+        if stage == Stage.GOAL:
+            target = turn_start(q[2], goal, b, params, plate)
+            dist = math.hypot(q[0] - target[0], q[1] - target[1])
+            if not memory.direct and (memory.stage_pulses >=
+                                      params.stage_guard or (
+                    dist > 2.0 * b.speed * params.pulse_duration
+                    and not in_range(travel_angle(q, target, b, params),
+                                     params, params.travel_margin))):
+                memory = dataclasses.replace(memory, direct=True)
+            if memory.direct:
+                # S needs an angle at the range's end, where the plate
+                # runs away: go straight along the goal's ray instead
+                # (the goal check keeps its angle in range) and turn at
+                # the goal.
+                target = approach_aim(goal, params, b)
+                dist = math.hypot(q[0] - target[0], q[1] - target[1])
+            memory = dataclasses.replace(memory, target=target)
+            if memory.probed < params.probes and math.hypot(
+                    q[0], q[1]) >= params.probe_radius:
+                sign = 1.0 if memory.probed % 2 == 0 else -1.0
+                hang = _near(hang_angle(q, centre), theta_e)
+                return _pulse(memory, t, hang + sign * params.probe_tilt,
+                              params.probe_pulse, params,
+                              probed=memory.probed + 1)
+            if dist < params.landing_tolerance:
+                memory = _enter(memory, Stage.ORIENTATION, t)
+                continue
+            reach = b.speed * params.pulse_duration
+            if dist > 1.2 * reach:
+                theta, duration, _ = travel_pulse(q, target, b, params,
+                                                  plate)
+                return _pulse(memory, t, _near(theta, theta_e), duration,
+                              params)
+            theta, duration, predicted = landing_pulse(q, target, b, params,
+                                                         plate)
+            if dist - predicted < 0.3 * params.landing_tolerance:
+                memory = _enter(memory, Stage.ORIENTATION, t)
+                continue
+            return _pulse(memory, t, theta, duration, params)
+        if stage == Stage.ORIENTATION:
+            remaining = abs(float(wrap_angle(goal[2] - q[2])))
+            if remaining >= params.finish_angle:
+                return _turn_pulse(memory, t, q, goal, b, params, theta_e,
+                                   plate)
+            if within(q, goal, params.aim_position, params.aim_angle):
+                return _done(memory, t, q)
+            theta, duration, cost, here = finish_pulse(q, goal, b, params,
+                                                       plate)
+            if theta is None or cost > 0.8 * here:
+                if within(q, goal, params.r_error, params.angle_tolerance):
+                    return _done(memory, t, q)
+                if theta is None:
+                    return _fail(memory, t, (
+                        f"stuck {_describe(q, goal)} from the goal: no "
+                        f"pulse the model knows brings it closer"))
+            return _pulse(memory, t, _near(theta, theta_e), duration, params)
+        return memory
+    return memory
+
+
+def _describe(q, goal):
+    return (f"{math.hypot(q[0] - goal[0], q[1] - goal[1]) * 1e3:.2f} mm, "
+            f"{math.degrees(abs(float(wrap_angle(q[2] - goal[2])))):.2f} deg")
+
+
+def _done(memory, t, q):
+    return _enter(memory, Stage.DONE, t, phase="stopped",
+                  last_q_r=tuple(q))
+
+
+def _turn_pulse(memory, t, q, goal, b, params, theta_e, plate=None):
+    """Stage 3's pulse: the tilt (of ``turn_tilt`` and smaller ones) whose
+    model turn ends nearest :func:`approach_aim`, as long as the model
+    needs to reach phi_g at it (at most ``max_turn_pulse``)."""
+    aim = approach_aim(goal, params, b)
+    best = None
+    for tilt in (params.turn_tilt, math.radians(60.0), math.radians(45.0),
+                 math.radians(30.0)):
+        if tilt > params.turn_tilt + 1e-9:
+            continue
+        end = simulate_turn(q, goal[2], b, params, tilt)
+        miss = math.hypot(end[0] - aim[0], end[1] - aim[1])
+        if not pad_ok(end, plate, params):
+            miss += 1.0
+        if best is None or miss < best[0] - 2e-4:
+            best = (miss, tilt)
+    theta = turn_angle(q, goal[2], b, params, best[1])
+    duration = turn_duration(q, theta, goal[2], b, params,
+                             params.max_turn_pulse)
+    return _pulse(memory, t, _near(theta, theta_e), duration, params)
+
+
+def _pulse(memory, t, theta, duration, params, **changes):
+    return dataclasses.replace(
+        memory, phase="turn", phase_start=t,
+        target_angle=clamp_angle(theta, params),
+        pulse_length=quantise(duration, params), **changes)
+
+
+def start_memory(memory, t, q_e):
+    return dataclasses.replace(
+        memory, hold_xy=(float(q_e[0]), float(q_e[1])),
+        target_angle=float(q_e[2]), phase_start=t,
+        history=((memory.stage, t, 0),))
+
+
+def _observed(memory, t, q_e, plate, goal, params):
+    """The averaged observation is in: record the last pulse, refit, and
+    decide."""
+    q = average_pose(memory.frames)
+    margin = float(plate.pad_margin(q, params.model.pad_radius))
+    if margin < -params.lost_margin:
+        return _fail(memory, t, (
+            f"plate lost: the pad overhangs the plate's edge by "
+            f"{-margin*1e3:.1f} mm"))
+    if memory.pending:
+        start, theta, duration = memory.pending
+        records = memory.records + (estimation.PulseRecord(
+            start, theta, duration, q),)
+        estimate = memory.estimate
+        if params.estimate:
+            free = [True] * 4 + [bool(params.fit_anisotropy)]
+            estimate = tuple(float(v) for v in estimation.fit(
+                list(records), params.model, params.slide_speed_estimate,
+                estimate, fit_weights(params), free=free))
+        memory = dataclasses.replace(memory, records=records,
+                                     estimate=estimate, pending=())
+    if memory.stage_pulses >= params.max_stage_pulses:
+        return _fail(memory, t, (
+            f"no progress: stage {Stage(memory.stage).name.lower()} after "
+            f"{memory.stage_pulses} pulses, {_describe(q, goal)} from the "
+            f"goal"))
+    memory = dataclasses.replace(memory, last_q_r=q, frames=())
+    return decide(memory, t, q, float(q_e[2]), plate, goal, params)
+
+
+def precise_step(memory: PreciseMemory, t: float, q_e, q_o, age: float,
+                 plate: PlateSpec, goal, params: PrecisePlannerParams,
+                 vibrating: bool = False) -> PreciseMemory:
+    """One planner update at time ``t`` (s): the next memory (inputs as
+    :func:`vib2move_drake.planner.planner_step`'s, without the PI)."""
+    if memory.stage >= Stage.DONE:
+        return memory
+    if not memory.hold_xy:
+        memory = start_memory(memory, t, q_e)
+    if t > params.time_budget:
+        q = memory.last_q_r
+        if q and within(q, goal, params.r_error, params.angle_tolerance):
+            return _done(memory, t, q)
+        return _fail(memory, t, (
+            f"time budget of {params.time_budget:g} s used up in stage "
+            f"{Stage(memory.stage).name.lower()} after {memory.pulses} "
+            f"pulses" + (f", {_describe(q, goal)} from the goal" if q
+                         else "")))
+    fresh = age <= params.staleness_limit
+    if not fresh:
+        since = memory.stale_since if memory.stale_since == \
+            memory.stale_since else t
+        if t - since > params.stale_timeout:
+            return _fail(memory, t, (
+                f"plate pose stale: {age:.2f} s old (limit "
+                f"{params.staleness_limit:g} s) for more than "
+                f"{params.stale_timeout:g} s"))
+        memory = dataclasses.replace(memory, stale_since=since)
+    elif memory.stale_since == memory.stale_since:
+        memory = dataclasses.replace(memory, stale_since=math.nan)
+    phase = memory.phase
+    if phase == "observe":
+        capture = t - age
+        if not fresh or capture < memory.phase_start - 1e-9 or \
+                capture <= memory.last_capture + 1e-9:
+            return memory
+        q_r = tuple(float(v) for v in limit_surface.finger_in_object(
+            q_e, q_o))
+        memory = dataclasses.replace(memory, frames=memory.frames + (q_r,),
+                                     last_capture=capture)
+        if len(memory.frames) < params.frames:
+            return memory
+        return _observed(memory, t, q_e, plate, goal, params)
+    if phase == "turn":
+        if abs(float(q_e[2]) - memory.target_angle) <= params.turn_tolerance:
+            if not fresh:
+                return memory
+            return dataclasses.replace(
+                memory, phase="pulse", phase_start=t, pulse_start=t,
+                pending=(memory.last_q_r, float(q_e[2])))
+        if math.isnan(memory.turn_from):
+            memory = dataclasses.replace(memory, turn_from=float(q_e[2]))
+        allowed = (abs(memory.target_angle - float(q_e[2])) + 0.0) \
+            / params.turn_rate + params.turn_timeout + 10.0
+        if t - memory.phase_start > allowed:
+            return _fail(memory, t, (
+                f"gripper did not reach "
+                f"{math.degrees(memory.target_angle):.1f} deg (at "
+                f"{math.degrees(float(q_e[2])):.1f} deg)"))
+        return memory
+    if phase == "pulse":
+        if t - memory.phase_start >= memory.pulse_length - 1e-9 or \
+                not fresh:
+            start, theta = memory.pending
+            return dataclasses.replace(
+                memory, phase="settle", phase_start=t,
+                pending=(start, theta, t - memory.pulse_start),
+                pulses=memory.pulses + 1,
+                stage_pulses=memory.stage_pulses + 1, turn_from=math.nan)
+        return memory
+    if phase == "settle":
+        if vibrating:
+            return dataclasses.replace(memory, phase_start=t)
+        if t - memory.phase_start >= params.settle_time - 1e-9:
+            return dataclasses.replace(memory, phase="observe",
+                                       phase_start=t, frames=())
+        return memory
+    raise RuntimeError(f"unknown planner phase {phase!r}")
+
+
+def outcome_message(memory) -> str:
+    if memory.stage == Stage.DONE:
+        return f"planner done: {memory.reason or 'goal reached'}"
+    if memory.stage == Stage.FAILED:
+        return f"planner failed: {memory.reason}"
+    return ""
+
+
+class PrecisePlanner(LeafSystem):
+    """The precise planner as a Drake system.
+
+    Input ports (station outputs): gripper_pose_measured (3),
+    object_pose_measured (3), object_pose_age (1), vibration_state (1).
+    Output ports: gripper_pose_command (3), vibration_command (1), stage
+    (1) -- those of :class:`~vib2move_drake.planner.StagePlanner` that the
+    controller exports.  State: one abstract :class:`PreciseMemory`, a
+    periodic unrestricted update every ``update_period`` s
+    (:func:`precise_step`); DONE or FAILED end the simulation as the
+    paper's planner does.
+    """
+
+    def __init__(self, plate: PlateSpec, goal,
+                 params: PrecisePlannerParams | None = None):
+        super().__init__()
+        self._plate = plate
+        self._goal = tuple(float(v) for v in goal)
+        self._params = (PrecisePlannerParams() if params is None
+                        else params).validate()
+        self._q_e = self.DeclareVectorInputPort(ports.GRIPPER_POSE_MEASURED, 3)
+        self._q_o = self.DeclareVectorInputPort(ports.OBJECT_POSE_MEASURED, 3)
+        self._age = self.DeclareVectorInputPort(ports.OBJECT_POSE_AGE, 1)
+        self._vibrating = self.DeclareVectorInputPort(
+            ports.VIBRATION_STATE, 1)
+        self._memory = self.DeclareAbstractState(
+            AbstractValue.Make(PreciseMemory()))
+        state = {self.abstract_state_ticket(self._memory)}
+        self.DeclareVectorOutputPort(
+            ports.GRIPPER_POSE_COMMAND, 3, self._calc_pose,
+            prerequisites_of_calc=state)
+        self.DeclareVectorOutputPort(
+            ports.VIBRATION_COMMAND, 1, self._calc_vibration,
+            prerequisites_of_calc=state)
+        self.DeclareVectorOutputPort(STAGE, 1, self._calc_stage,
+                                     prerequisites_of_calc=state)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(
+            self._params.update_period, 0.0, self._update)
+
+    # The same accessors and outputs as the paper's planner (the memories
+    # share the fields they read; Phase is a str enum, "pulse" == PULSE).
+    params = StagePlanner.params
+    goal = StagePlanner.goal
+    memory = StagePlanner.memory
+
+    def _initialize(self, context, state):
+        state.get_mutable_abstract_state(self._memory).set_value(
+            start_memory(self.memory(context), context.get_time(),
+                         self._q_e.Eval(context)))
+        return EventStatus.Succeeded()
+
+    def _update(self, context, state):
+        memory = self.memory(context)
+        new = precise_step(
+            memory, context.get_time(), self._q_e.Eval(context),
+            self._q_o.Eval(context), float(self._age.Eval(context)[0]),
+            self._plate, self._goal, self._params,
+            self._vibrating.Eval(context)[0] > 0.5)
+        if new is not memory:
+            state.get_mutable_abstract_state(self._memory).set_value(new)
+        if new.stage >= Stage.DONE:
+            return EventStatus.ReachedTermination(self, outcome_message(new))
+        return EventStatus.Succeeded()
+
+    _calc_pose = StagePlanner._calc_pose
+    _calc_vibration = StagePlanner._calc_vibration
+    _calc_stage = StagePlanner._calc_stage
