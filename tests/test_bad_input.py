@@ -174,28 +174,14 @@ CASES = [
      "gpio_pin"),
 ]
 
-#: Cases that still fail, with the module that needs the fix.
-XFAIL = [
-    pytest.param(["predict", "--finger", "0,-30,0", "--gripper-angle", "10",
-                  "--steps", "10", "--plot", "adir"], "adir",
-                 marks=pytest.mark.xfail(strict=True, reason=(
-                     "vib2move_drake/cli/predict.py: --plot DIR writes "
-                     "DIR.png and says 'plot written to DIR', exit 0 "
-                     "(check --plot like running.check_output)"))),
-    pytest.param(["calibrate", "--images", "adir", "--poses", "binary.yaml",
-                  "--intrinsics", "1,2,3,4", "--out", "c.yaml"],
-                 "binary.yaml",
-                 marks=pytest.mark.xfail(strict=True, reason=(
-                     "vib2move_drake/cli/calibrate.py (devices/"
-                     "calibration.py): a binary --poses file gives "
-                     "\"'utf-8' codec can't decode...\" without its name"))),
-    pytest.param(["tracker", "--source", "adir", "--calibration",
-                  "binary.yaml", "--object", "1", "--lcm-url", "memq://"],
-                 "binary.yaml",
-                 marks=pytest.mark.xfail(strict=True, reason=(
-                     "vib2move_drake/cli/tracker.py: a binary --calibration "
-                     "file gives \"'utf-8' codec can't decode...\" without "
-                     "its name"))),
+#: Cases found failing in modules of other owners, fixed since.
+FIXED_LATER = [
+    (["predict", "--finger", "0,-30,0", "--gripper-angle", "10",
+      "--steps", "10", "--plot", "adir"], "adir"),
+    (["calibrate", "--images", "adir", "--poses", "binary.yaml",
+      "--intrinsics", "1,2,3,4", "--out", "c.yaml"], "binary.yaml"),
+    (["tracker", "--source", "adir", "--calibration", "binary.yaml",
+      "--object", "1", "--lcm-url", "memq://"], "binary.yaml"),
 ]
 
 
@@ -217,7 +203,7 @@ def _check(argv, names, capsys, monkeypatch, files):
     assert names in line, line
 
 
-@pytest.mark.parametrize("argv, names", CASES + XFAIL,
+@pytest.mark.parametrize("argv, names", CASES + FIXED_LATER,
                          ids=lambda v: " ".join(v)[:70]
                          if isinstance(v, list) else None)
 def test_bad_input_is_one_line_and_exit_2(argv, names, capsys, monkeypatch,
@@ -277,10 +263,6 @@ def test_output_piped_into_head_is_one_line_not_a_traceback():
                                "was closed")
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "vib2move_drake/cli/predict.py: --steps has no upper bound; 1e10 steps "
-    "compute for minutes (or exhaust memory) instead of a range error"))
 def test_predict_refuses_an_absurd_step_count_at_once():
     try:
         process = subprocess.run(

@@ -162,7 +162,8 @@ def scenario_path(name_or_file) -> Path:
 def _load(what: str, **kwargs) -> Scenario:
     try:
         return yaml_load_typed(schema=Scenario, **kwargs)
-    except (RuntimeError, ValueError, TypeError, KeyError) as error:
+    except (RuntimeError, ValueError, TypeError, KeyError,
+            AssertionError) as error:   # pydrake yaml asserts on some shapes
         message = " ".join(str(error).split())
         raise ValueError(f"{what}: {message}") from None
 

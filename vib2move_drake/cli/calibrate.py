@@ -114,15 +114,22 @@ def _floats(text, count, flag):
 def read_poses(path):
     """{image name: (x, y, theta)} in SI from the poses CSV (mm, deg)."""
     poses = {}
-    with open(path, newline="") as f:
-        for row in csv.DictReader(f):
-            try:
-                poses[row["image"].strip()] = (
-                    float(row["x_mm"]) / 1e3, float(row["y_mm"]) / 1e3,
-                    math.radians(float(row["deg"])))
-            except (KeyError, TypeError, ValueError):
-                raise ValueError(f"{path}: each row needs image,x_mm,y_mm,"
-                                 f"deg; got {row}") from None
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+    except UnicodeDecodeError:
+        raise ValueError(f"--poses {path}: not a text CSV file") from None
+    except OSError as error:
+        raise ValueError(f"--poses {path}: cannot read it "
+                         f"({error.strerror})") from None
+    for row in rows:
+        try:
+            poses[row["image"].strip()] = (
+                float(row["x_mm"]) / 1e3, float(row["y_mm"]) / 1e3,
+                math.radians(float(row["deg"])))
+        except (KeyError, TypeError, ValueError, AttributeError):
+            raise ValueError(f"{path}: each row needs image,x_mm,y_mm,"
+                             f"deg; got {row}") from None
     if not poses:
         raise ValueError(f"{path}: no poses")
     return poses

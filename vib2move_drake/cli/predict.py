@@ -43,12 +43,21 @@ def add_arguments(parser):
                         help="draw the path in the gripper frame (Fig. 5)")
 
 
+#: The most steps a prediction makes (100 m of sliding at 1 mm a step).
+MAX_STEPS = 100_000
+
+
 def run(args) -> int:
     from vib2move_drake import limit_surface
     from vib2move_drake.limit_surface import LimitSurfaceParams
     from vib2move_drake.plates import get_plate
     from vib2move_drake.validation import check_range
 
+    from vib2move_drake.cli.running import check_output
+
+    check_range("--steps", args.steps, 1, MAX_STEPS)
+    if args.plot:
+        check_output("--plot", args.plot, ".png")
     params = LimitSurfaceParams(pad_radius=args.radius_mm / 1000.0, c=args.c,
                                 modified=not args.plain).validate()
     delta = check_range("--step-mm", args.step_mm, 1e-3, 50.0, "mm") / 1e3

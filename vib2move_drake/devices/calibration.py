@@ -114,8 +114,18 @@ def load_calibration(path) -> Calibration:
     """Reads a calibration written by ``save_calibration``; ValueError if
     R_CP is not a rotation."""
     import yaml  # optional (hardware extra): imported on use
-    with open(path) as f:
-        data = yaml.safe_load(f)
+    try:
+        with open(path) as f:
+            data = yaml.safe_load(f)
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a calibration file (not text)") \
+            from None
+    except yaml.YAMLError as error:
+        raise ValueError(f"{path}: not a calibration file (YAML: "
+                         f"{str(error).splitlines()[0]})") from None
+    except OSError as error:
+        raise ValueError(f"{path}: cannot read it ({error.strerror})") \
+            from None
     try:
         cam = data["camera"]
         camera = CameraModel(float(cam["fx"]), float(cam["fy"]),
