@@ -66,7 +66,7 @@ def plain_loop(scenario):
     sensor = PoseSensor(scenario.station.camera,
                         seed=seeds(scenario.seed)["sensor"])
     camera = scenario.station.camera
-    noise, slots = sensor._noise, sensor._slots
+    slots = sensor.slots
 
     q_e = [float(v) for v in scenario.task.gripper_start]
     q_r = [float(v) for v in scenario.task.start]
@@ -117,9 +117,7 @@ def plain_loop(scenario):
             count += 1
         if "camera" in due:
             true = limit_surface.object_pose(q_e_before, q_r_before)
-            n = noise[images % len(noise)]
-            buffer[images % slots] = ([float(true[i]) + n[i]
-                                       for i in range(3)], t)
+            buffer[images % slots] = (sensor.image(true, images), t)
             images += 1
         if "pi" in due and memory.sample != last_sample:
             stage = int(memory.stage)

@@ -103,6 +103,8 @@ class PrecisePlannerParams(BasePlannerParams):
             of mass) ...
         travel_edge_weight: ... and this many m per rad an angle comes
             inside ``travel_margin`` of a range end.
+        travel_mpc: stage 2 travels by :func:`travel_pulse` (else at the
+            aim's angle, pulses of ``pulse_duration``).
         stage_guard: a stage that has made this many pulses switches
             strategy (stage 1 hands over to stage 2, stage 2 goes direct,
             stage 3 settles for the success tolerance or fails).
@@ -145,6 +147,7 @@ class PrecisePlannerParams(BasePlannerParams):
     travel_rotation_weight: float = 0.5
     travel_edge_weight: float = 0.02
     stage_guard: int = 40
+    travel_mpc: bool = True
 
     def validate(self) -> "PrecisePlannerParams":
         super().validate()
@@ -718,6 +721,11 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
                 memory = _enter(memory, Stage.ORIENTATION, t)
                 continue
             reach = b.speed * params.pulse_duration
+            if dist > 1.2 * reach and not params.travel_mpc:
+                point = goal_target(q, target, params)
+                theta = _near(aim_above(q, point, centre), theta_e)
+                return _pulse(memory, t, theta, params.pulse_duration,
+                              params)
             if dist > 1.2 * reach:
                 theta, duration, _ = travel_pulse(q, target, b, params,
                                                   plate)

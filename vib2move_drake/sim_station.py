@@ -270,18 +270,29 @@ class PoseSensor(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0,
                                                 self._capture)
 
+    @property
+    def slots(self) -> int:
+        """How many images the buffer holds (latency over frame period,
+        plus two)."""
+        return self._slots
+
+    def image(self, true_pose, count: int) -> list[float]:
+        """Image number ``count`` of the plate at ``true_pose`` (q_o; m, m,
+        rad): the pose plus its white noise and the correlated bias."""
+        noise = self._noise[count % len(self._noise)]
+        bias = self._bias(true_pose)
+        return [float(true_pose[i]) + noise[i] + float(bias[i])
+                for i in range(3)]
+
     def _capture(self, context, discrete_state):
         buffer = context.get_discrete_state(self._buffer)
         count = int(buffer.GetAtIndex(0))
         slot = 1 + 4 * (count % self._slots)
         out = discrete_state.get_mutable_vector(self._buffer)
-        true = self._true.Eval(context)
-        noise = self._noise[count % len(self._noise)]
-        bias = self._bias(true)
+        pose = self.image(self._true.Eval(context), count)
         out.SetAtIndex(0, count + 1)
         for i in range(3):
-            out.SetAtIndex(slot + i, float(true[i]) + noise[i]
-                           + float(bias[i]))
+            out.SetAtIndex(slot + i, pose[i])
         out.SetAtIndex(slot + 3, context.get_time())
         return EventStatus.Succeeded()
 
