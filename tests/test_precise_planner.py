@@ -211,3 +211,44 @@ def test_done_means_the_measured_pose_is_within_the_aims():
                       goal, params)
     assert going.stage == 3 and going.phase == "turn"
     assert going.pulse_length > 0
+
+
+def test_fit_stays_in_the_plausible_box_and_weighs_recent_pulses():
+    from vib2move_drake import estimation
+    params = pp.PrecisePlannerParams().validate()
+    weights = pp.fit_weights(params)
+    # Pulses that only a 6 mm offset would explain: the fit stops at the box.
+    model = estimation.estimated_model(params.model, [0.006, 0, 0, 0, 0])
+    records = []
+    q = (0.0, 0.02, 0.0)
+    for k in range(6):
+        theta = 0.2 * (-1) ** k
+        end = estimation.pulse_end(q, theta, 0.1, model, 0.02, 0.005)
+        records.append(estimation.PulseRecord(q, theta, 0.1, end))
+        q = end
+    x = estimation.fit(records, params.model, 0.02, None, weights)
+    assert abs(x[0]) <= params.offset_bound + 1e-12
+    assert abs(x[1]) <= params.offset_bound + 1e-12
+    assert math.log(params.rc_scale_min) - 1e-12 <= x[2] <= \
+        math.log(params.rc_scale_max) + 1e-12
+    w = estimation.record_weights(5, weights)
+    assert w[-1] == 1.0 and np.all(np.diff(w) > 0)
+
+
+def test_stage_two_trim_explains_the_turn_the_model_did_not_predict():
+    params = dataclasses.replace(pp.PrecisePlannerParams(),
+                                 trim_gain=1.0).validate()
+    nominal = pp.belief(params)
+    true = pp.Belief(estimation.estimated_model(
+        params.model, [0.0015, 0.0, 0.0, 0.0, 0.0]), nominal.speed)
+    q, theta = (0.0, 0.015, 0.0), 0.05
+    end = pp.roll(q, theta, 0.1, true, params)
+    record = estimation.PulseRecord(q, theta, 0.1, end)
+    trim = pp._trimmed(0.0, record, nominal, params)
+    assert trim != 0.0
+    # The nominal model at the angle less the trim turns as the plate did.
+    again = pp.roll(q, theta - trim, 0.1, nominal, params)
+    before = abs(float(pp.wrap_angle(pp.roll(q, theta, 0.1, nominal,
+                                             params)[2] - end[2])))
+    after = abs(float(pp.wrap_angle(again[2] - end[2])))
+    assert after < 0.3 * before

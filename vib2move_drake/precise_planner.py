@@ -105,6 +105,17 @@ class PrecisePlannerParams(BasePlannerParams):
             inside ``travel_margin`` of a range end.
         travel_mpc: stage 2 travels by :func:`travel_pulse` (else at the
             aim's angle, pulses of ``pulse_duration``).
+        trim_gain, max_trim: stage 2's feedback on the gripper angle:
+            after each pulse the trim moves ``trim_gain`` of the way to the
+            angle offset that explains the turn the model did not predict
+            (by the model's sensitivity; at most ``max_trim`` rad), so a
+            model error cannot make the plate turn pulse after pulse.
+        guard_turn: stage 2 hands over to stage 3 once the plate has
+            turned this much since stage 2 began (rad), once its pad
+            starts to overhang the plate, or after 2 ``stage_guard``
+            pulses, or once the finger is ``guard_distance`` (m) farther
+            from its aim than it has been: travelling on would run it
+            away.
         stage_guard: a stage that has made this many pulses switches
             strategy (stage 1 hands over to stage 2, stage 2 goes direct,
             stage 3 settles for the success tolerance or fails).
@@ -143,11 +154,15 @@ class PrecisePlannerParams(BasePlannerParams):
     rc_scale_min: float = 0.7
     rc_scale_max: float = 1.3
     forgetting: float = 0.93
-    travel_pulse: float = 0.2
+    travel_pulse: float = 0.1
     travel_rotation_weight: float = 0.5
     travel_edge_weight: float = 0.02
     stage_guard: int = 40
-    travel_mpc: bool = True
+    travel_mpc: bool = False
+    trim_gain: float = 0.5
+    max_trim: float = 0.25
+    guard_turn: float = math.radians(45.0)
+    guard_distance: float = 0.006
 
     def validate(self) -> "PrecisePlannerParams":
         super().validate()
@@ -509,7 +524,7 @@ def edge_penalty(theta: float, params: PrecisePlannerParams) -> float:
 
 
 def travel_pulse(q, target, b: Belief, params: PrecisePlannerParams,
-                 plate: PlateSpec | None = None):
+                 plate: PlateSpec | None = None, trim: float = 0.0):
     """Stage 2's one-pulse model-predictive control while far from its
     aim: of the angles about the one that puts ``target``'s lookahead point
     above the pressure centre (+-12 deg) and pulse lengths up to
@@ -518,7 +533,10 @@ def travel_pulse(q, target, b: Belief, params: PrecisePlannerParams,
     pressure centre swings with the predicted rotation and
     ``travel_edge_weight`` per rad inside ``travel_margin`` of a range end
     (where the plate runs away); pulses whose end takes the pad off the
-    plate are left out.  Returns (theta, duration, cost)."""
+    plate are left out.  ``trim`` (rad, stage 2's feedback) is added to
+    every angle: the model's rollout runs at the angle less the trim (what
+    the model believes the commanded angle does).  Returns (theta,
+    duration, cost)."""
     point = goal_target(q, target, params)
     aim = _near(aim_above(q, point, b.model.pressure_centre), 0.0)
     dist = math.hypot(q[0] - target[0], q[1] - target[1])
@@ -531,6 +549,7 @@ def travel_pulse(q, target, b: Belief, params: PrecisePlannerParams,
         theta = clamp_angle(aim + math.radians(offset), params)
         for duration in durations:
             end = roll(q, theta, duration, b, params)
+            theta_cmd = clamp_angle(theta + trim, params)
             if not pad_ok(end, plate, params):
                 continue
             swing = abs(float(wrap_angle(end[2] - q[2]))) * max(
@@ -538,11 +557,12 @@ def travel_pulse(q, target, b: Belief, params: PrecisePlannerParams,
             cost = (math.hypot(end[0] - target[0], end[1] - target[1])
                     + params.travel_rotation_weight * swing
                     + params.travel_edge_weight
-                    * edge_penalty(theta, params))
+                    * edge_penalty(theta_cmd, params))
             if best is None or cost < best[2] - 1e-6:
-                best = (theta, duration, cost)
+                best = (theta_cmd, duration, cost)
     if best is None:
-        return clamp_angle(aim, params), params.pulse_duration, math.inf
+        return clamp_angle(aim + trim, params), params.pulse_duration, \
+            math.inf
     return best
 
 
@@ -631,6 +651,9 @@ class PreciseMemory:
     probed: int = 0                  # stage 2's probe pulses made
     target: tuple = ()               # stage 2's aim S (x, y), m
     direct: bool = False             # stage 2 aims along the goal's ray
+    trim: float = 0.0                # stage 2's angle trim, rad
+    entry_phi: float = math.nan      # q_r's angle when stage 2 began
+    best_dist: float = math.inf      # stage 2's least distance to its aim
 
     def __deepcopy__(self, memo):
         return self
@@ -694,6 +717,14 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
             return _pulse(memory, t, _near(theta, theta_e), duration,
                           params, zig=-memory.zig)
         if stage == Stage.GOAL:
+            if math.isnan(memory.entry_phi):
+                memory = dataclasses.replace(memory, entry_phi=float(q[2]))
+            if memory.stage_pulses >= 2 * params.stage_guard or abs(
+                    float(wrap_angle(q[2] - memory.entry_phi))) > \
+                    params.guard_turn or (plate is not None and float(
+                        plate.pad_margin(q, params.model.pad_radius)) < 0):
+                memory = _enter(memory, Stage.ORIENTATION, t)
+                continue
             target = turn_start(q[2], goal, b, params, plate)
             dist = math.hypot(q[0] - target[0], q[1] - target[1])
             if not memory.direct and (memory.stage_pulses >=
@@ -709,7 +740,12 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
                 # the goal.
                 target = approach_aim(goal, params, b)
                 dist = math.hypot(q[0] - target[0], q[1] - target[1])
-            memory = dataclasses.replace(memory, target=target)
+            if dist > memory.best_dist + params.guard_distance:
+                memory = _enter(memory, Stage.ORIENTATION, t)
+                continue
+            memory = dataclasses.replace(memory, target=target,
+                                         best_dist=min(memory.best_dist,
+                                                       dist))
             if memory.probed < params.probes and math.hypot(
                     q[0], q[1]) >= params.probe_radius:
                 sign = 1.0 if memory.probed % 2 == 0 else -1.0
@@ -724,11 +760,11 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
             if dist > 1.2 * reach and not params.travel_mpc:
                 point = goal_target(q, target, params)
                 theta = _near(aim_above(q, point, centre), theta_e)
-                return _pulse(memory, t, theta, params.pulse_duration,
-                              params)
+                return _pulse(memory, t, theta + memory.trim,
+                              params.pulse_duration, params)
             if dist > 1.2 * reach:
                 theta, duration, _ = travel_pulse(q, target, b, params,
-                                                  plate)
+                                                  plate, memory.trim)
                 return _pulse(memory, t, _near(theta, theta_e), duration,
                               params)
             theta, duration, predicted = landing_pulse(q, target, b, params,
@@ -739,6 +775,13 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
             return _pulse(memory, t, theta, duration, params)
         if stage == Stage.ORIENTATION:
             remaining = abs(float(wrap_angle(goal[2] - q[2])))
+            if memory.stage_pulses >= params.stage_guard:
+                if within(q, goal, params.r_error, params.angle_tolerance):
+                    return _done(memory, t, q)
+                return _fail(memory, t, (
+                    f"no progress: stage orientation after "
+                    f"{memory.stage_pulses} pulses (stage_guard), "
+                    f"{_describe(q, goal)} from the goal"))
             if remaining >= params.finish_angle:
                 return _turn_pulse(memory, t, q, goal, b, params, theta_e,
                                    plate)
@@ -797,6 +840,26 @@ def _pulse(memory, t, theta, duration, params, **changes):
         pulse_length=quantise(duration, params), **changes)
 
 
+def _trimmed(trim: float, record, b: Belief, params: PrecisePlannerParams
+             ) -> float:
+    """Stage 2's trim after ``record``: moved ``trim_gain`` of the way to
+    the gripper-angle offset that, by the model's sensitivity, explains the
+    turn the model did not predict."""
+    start, theta = record.start, record.theta
+    predicted = roll(start, theta, record.duration, b, params)
+    delta = 0.02
+    other = roll(start, theta + delta, record.duration, b, params)
+    slope = float(wrap_angle(other[2] - predicted[2])) / delta
+    if abs(slope) < 1e-3:
+        return trim
+    miss = float(wrap_angle(record.end[2] - predicted[2]))
+    # The plant at angle theta turned as the model at theta - e would:
+    # e ~ -miss / slope, whatever the trim was; the trim tracks e.
+    offset = -miss / slope
+    trim += params.trim_gain * (offset - trim)
+    return min(max(trim, -params.max_trim), params.max_trim)
+
+
 def start_memory(memory, t, q_e):
     return dataclasses.replace(
         memory, hold_xy=(float(q_e[0]), float(q_e[1])),
@@ -825,6 +888,9 @@ def _observed(memory, t, q_e, plate, goal, params):
                 estimate, fit_weights(params), free=free))
         memory = dataclasses.replace(memory, records=records,
                                      estimate=estimate, pending=())
+        if memory.stage == Stage.GOAL and params.trim_gain > 0:
+            memory = dataclasses.replace(memory, trim=_trimmed(
+                memory.trim, records[-1], belief(params, estimate), params))
     if memory.stage_pulses >= params.max_stage_pulses:
         return _fail(memory, t, (
             f"no progress: stage {Stage(memory.stage).name.lower()} after "
