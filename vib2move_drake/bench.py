@@ -250,10 +250,11 @@ def serve(argv=None):
 
 
 class _Child:
-    """The child process (:func:`serve`) a worker runs its trials in,
-    replaced after ``recycle`` trials."""
+    """The child process (:func:`serve`) a worker thread runs its trials
+    in, replaced after ``recycle`` trials (one per thread: a worker with
+    several threads runs several children)."""
 
-    _current = None
+    _local = threading.local()
 
     def __init__(self):
         self.process = subprocess.Popen(
@@ -265,13 +266,13 @@ class _Child:
 
     @classmethod
     def get(cls, recycle: int) -> "_Child":
-        child = cls._current
+        child = getattr(cls._local, "child", None)
         if child is not None and (child.trials >= recycle
                                   or child.process.poll() is not None):
             child.close()
             child = None
         if child is None:
-            child = cls._current = _Child()
+            child = cls._local.child = _Child()
         return child
 
     def run(self, job: dict, progress) -> dict:
@@ -297,8 +298,8 @@ class _Child:
             self.process.wait(timeout=10)
         except (OSError, subprocess.TimeoutExpired):
             self.process.kill()
-        if _Child._current is self:
-            _Child._current = None
+        if getattr(_Child._local, "child", None) is self:
+            _Child._local.child = None
 
 
 def run_trial_task(text: str, trial: dict, record_path: bool = False,
