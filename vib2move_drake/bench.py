@@ -654,10 +654,18 @@ def rmse(values) -> float:
     return float(np.sqrt(np.mean(values ** 2))) if values.size else math.nan
 
 
+#: The tolerance every run should meet (mm, degrees): the share of runs
+#: within it is a column of Table II.
+WITHIN_MM = 3.0
+WITHIN_DEG = 1.0
+
+
 def table_ii(rows: list[dict]) -> list[dict]:
     """Per plate and average: RMSE position (mm), relative error (% of the
-    plate's longest side), RMSE orientation (deg), success rate, mean
-    pulses.  Errors over all trials (failed ones included)."""
+    plate's longest side), RMSE orientation (deg), the share of runs that
+    finished all stages, that met the goal (success) and that ended within
+    WITHIN_MM and WITHIN_DEG, mean pulses and simulated time (s).  Errors
+    over all trials (failed ones included)."""
     plates = load_plates()
     table = []
     for plate_id in sorted({r["plate"] for r in rows}):
@@ -671,11 +679,19 @@ def table_ii(rows: list[dict]) -> list[dict]:
                 plates[plate_id].longest_side * 1e3),
             "rmse_orientation_deg": rmse([r["final_error_deg"]
                                           for r in mine]),
+            "finished_rate": float(np.mean([
+                r.get("all_stages_finished", r["success"]) for r in mine])),
             "success_rate": float(np.mean([r["success"] for r in mine])),
-            "mean_pulses": float(np.mean([r["pulses"] for r in mine]))})
+            "within_rate": float(np.mean([
+                r["final_error_mm"] <= WITHIN_MM
+                and r["final_error_deg"] <= WITHIN_DEG for r in mine])),
+            "mean_pulses": float(np.mean([r["pulses"] for r in mine])),
+            "mean_sim_time_s": float(np.mean([r["sim_time_s"]
+                                              for r in mine]))})
     if table:
         keys = ("rmse_position_mm", "relative_error_pct",
-                "rmse_orientation_deg", "success_rate", "mean_pulses")
+                "rmse_orientation_deg", "finished_rate", "success_rate",
+                "within_rate", "mean_pulses", "mean_sim_time_s")
         average = {"plate": "avg", "name": "average",
                    "trials": sum(t["trials"] for t in table)}
         average.update({k: float(np.mean([t[k] for t in table]))
@@ -687,14 +703,18 @@ def table_ii(rows: list[dict]) -> list[dict]:
 def format_table_ii(table: list[dict], ideal: bool) -> str:
     lines = [f"Table II in simulation ({'ideal plates' if ideal else 'plates differ from the model'}):",
              f"{'plate':>5} {'name':<16} {'n':>3} {'RMSE pos mm':>11} "
-             f"{'rel %':>6} {'RMSE ori deg':>12} {'success':>7} "
-             f"{'pulses':>6}"]
+             f"{'rel %':>6} {'RMSE ori deg':>12} {'finished':>8} "
+             f"{'success':>7} {'<=3mm&1deg':>10} {'pulses':>6} "
+             f"{'sim s':>6}"]
     for t in table:
         lines.append(
             f"{t['plate']!s:>5} {t['name']:<16} {t['trials']:>3} "
             f"{t['rmse_position_mm']:>11.2f} {t['relative_error_pct']:>6.2f} "
             f"{t['rmse_orientation_deg']:>12.2f} "
-            f"{100 * t['success_rate']:>6.0f}% {t['mean_pulses']:>6.1f}")
+            f"{100 * t['finished_rate']:>7.0f}% "
+            f"{100 * t['success_rate']:>6.0f}% "
+            f"{100 * t['within_rate']:>9.0f}% {t['mean_pulses']:>6.1f} "
+            f"{t['mean_sim_time_s']:>6.1f}")
     lines.append(f"paper (Table II average): RMSE position "
                  f"{PAPER_TABLE_II['rmse_position_mm']} mm, orientation "
                  f"{PAPER_TABLE_II['rmse_orientation_deg']} deg")

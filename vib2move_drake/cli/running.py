@@ -231,11 +231,15 @@ def _run_command(args, adjust, signals) -> int:
     log.info(f"{where}; Ctrl-C stops the run, vibration off, and keeps the "
              f"log/HTML recorded so far" + (f" ({log_path})" if log_path
                                             else ""))
-    last = {"stage": None}
+    last = {"stage": None, "t": 0.0}
+    # The physics plate runs at ~0.15x real time: say how far it is.
+    slow = type(scenario.simulated_plate).__name__ == "PhysicsPlantParams"
 
     def progress(t, stage):
-        if stage != last["stage"] and not args.json:
-            last["stage"] = stage
+        if args.json:
+            return
+        if stage != last["stage"] or (slow and t - last["t"] >= 5.0):
+            last["stage"], last["t"] = stage, t
             name = (Stage(stage).name.lower() if stage in set(
                 Stage.__members__.values()) else str(stage))
             log.info(f"t = {t:6.2f} s  stage {name}")
@@ -244,7 +248,7 @@ def _run_command(args, adjust, signals) -> int:
         result = run_reconfiguration(
             scenario, log_path=log_path, meshcat=meshcat,
             html_path=args.html, realtime_rate=args.realtime_rate,
-            progress=progress if kind != "sim" else None,
+            progress=progress if kind != "sim" or slow else None,
             stop_requested=signals.requested)
     except KeyboardInterrupt as stop:
         what = "SIGTERM" if isinstance(stop, Terminated) else "Ctrl-C"
