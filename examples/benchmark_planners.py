@@ -23,8 +23,9 @@ import math
 import numpy as np
 
 from vib2move_drake import bench
+from vib2move_drake.controller import check_goal
 from vib2move_drake.physics import PhysicsPlantParams
-from vib2move_drake.planner import PlannerParams, check_goal
+from vib2move_drake.planner import PlannerParams
 from vib2move_drake.plates import load_plates
 from vib2move_drake.precise_planner import PrecisePlannerParams
 from vib2move_drake.run import run_reconfiguration

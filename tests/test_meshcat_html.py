@@ -203,20 +203,29 @@ def test_a_forced_publish_draws_the_last_stage(stage, lamp):
 
 # Screenshots --------------------------------------------------------------
 
-def screenshot(html, png, profile, budget_ms=6000):
+def screenshot(html, png, profile, budget_ms=6000, tries=3):
     """Headless Chromium's screenshot (WINDOW) of ``html`` after
-    ``budget_ms`` of virtual time (the animation plays meanwhile)."""
+    ``budget_ms`` of virtual time (the animation plays meanwhile).
+    Headless Chromium now and then hangs with a virtual-time budget on a
+    loaded machine (nothing of the page's doing): such a try is killed
+    after 40 s and made again with a fresh profile."""
     if CHROMIUM is None:
         pytest.skip("chromium is not installed")
-    profile.mkdir(exist_ok=True)
-    subprocess.run(
-        [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
-         f"--window-size={WINDOW[0]},{WINDOW[1]}",
-         f"--virtual-time-budget={budget_ms}", f"--screenshot={png}",
-         html.as_uri()],
-        check=True, timeout=120, stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL)
-    return _pixels(png)
+    for attempt in range(tries):
+        folder = profile.with_name(f"{profile.name}-{attempt}")
+        folder.mkdir(exist_ok=True)
+        try:
+            subprocess.run(
+                [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={folder}",
+                 f"--window-size={WINDOW[0]},{WINDOW[1]}",
+                 f"--virtual-time-budget={budget_ms}",
+                 f"--screenshot={png}", html.as_uri()],
+                check=True, timeout=40, stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL)
+            return _pixels(png)
+        except subprocess.TimeoutExpired:
+            continue
+    pytest.fail(f"headless Chromium hung {tries} times on {html.name}")
 
 
 def _pixels(png):

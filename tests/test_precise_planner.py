@@ -11,7 +11,8 @@ import pytest
 
 from vib2move_drake import estimation, limit_surface, precise_planner as pp
 from vib2move_drake.controller import build_controller
-from vib2move_drake.planner import PlannerParams, check_goal, hang_angle
+from vib2move_drake.controller import check_goal
+from vib2move_drake.planner import PlannerParams, hang_angle
 from vib2move_drake.plates import get_plate
 from vib2move_drake.scenario import load_scenario
 from vib2move_drake.sim_station import PoseBias, PoseSensorConfig

@@ -6,7 +6,7 @@ Table II: per plate, ``trials`` reconfigurations.  Starts: the finger
 anywhere on the plate with the pad fully on it, the relative angle uniform
 in +-``START_ANGLE``; goals sampled as the paper did: within 50 mm and
 +-60 deg of the start, discarding goals the planner refuses
-(:func:`vib2move_drake.planner.check_goal`: a gripper angle outside the
+(:func:`vib2move_drake.controller.check_goal`: a gripper angle outside the
 range, the pad off the plate, no lever arm).  Every trial has its own seed
 (plate variation, step noise, camera noise) derived from the bench seed.
 
@@ -41,10 +41,16 @@ import traceback
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.yaml import yaml_dump_typed
 
 from vib2move_drake import limit_surface
-from vib2move_drake.planner import PlannerParams, check_goal
+from vib2move_drake.controller import check_goal
+from vib2move_drake.engine import PROGRESS_TOPIC, Engine
+from vib2move_drake.planner import PlannerParams
+from vib2move_drake.plotting import plot_error_distribution, plot_stage_path
 from vib2move_drake.plates import PlateSpec, load_plates
+from vib2move_drake.run import run_reconfiguration
+from vib2move_drake.scenario import load_scenario
 from vib2move_drake.se2 import wrap_angle
 from vib2move_drake.sim_station import LimitSurfacePlate, sample_variation
 
@@ -128,8 +134,6 @@ def make_trials(scenario, trials: int, seed: int, plate_ids=None,
 TIMING_FIELDS = ("wall_time_s", "cpu_time_s", "rss_mb")
 #: Wall seconds between two progress reports of a running trial.
 PROGRESS_INTERVAL = 1.0
-#: Dask event topic of the running trials' simulated time.
-PROGRESS_TOPIC = "vib2move-bench-progress"
 #: Trials a worker's child process runs before it is replaced (see
 #: :func:`serve`): Drake keeps every Python system of every diagram, about
 #: 2.4 MB per limit-surface episode and 3.6 MB per physics episode
@@ -139,14 +143,12 @@ DEFAULT_RECYCLE = 25
 
 def scenario_text(scenario) -> str:
     """The scenario as the YAML text the workers load."""
-    from pydrake.common.yaml import yaml_dump_typed
     return yaml_dump_typed(scenario)
 
 
 def trial_scenario(text: str, trial: Trial):
     """The Scenario of one trial: ``text`` (YAML) with the trial's seed,
     plate, start and goal."""
-    from vib2move_drake.scenario import load_scenario
     scenario = load_scenario(data=text)
     scenario.seed = trial.seed
     scenario.task.object_id = trial.plate_id
@@ -170,7 +172,6 @@ def trial_row(text: str, trial, record_path: bool = False,
     (but the log path), ``wall_time_s`` and ``cpu_time_s``; with
     ``record_path`` also ``_path`` and ``_stages``.  ``progress(t)`` is
     called with the simulated time about every 0.5 s of it."""
-    from vib2move_drake.run import run_reconfiguration
     if isinstance(trial, dict):
         trial = Trial(**trial)
     cpu = time.process_time()
@@ -328,113 +329,6 @@ def run_trial_task(text: str, trial: dict, record_path: bool = False,
     return _Child.get(recycle).run(
         {"text": text, "trial": trial, "record_path": record_path},
         progress)
-
-
-# --- Where the tasks run ------------------------------------------------------
-
-class Engine:
-    """Runs bench tasks: in this process (``workers=0``), on a local Dask
-    cluster of ``workers`` processes with one thread each (default: one
-    per CPU), or on the Dask scheduler at ``scheduler``
-    ("tcp://HOST:PORT", workers started there with ``dask worker``).
-
-    Use as a context manager; :meth:`map` runs the jobs.
-    """
-
-    def __init__(self, workers: int | None = None, scheduler: str | None =
-                 None, *, host: str = "127.0.0.1"):
-        if workers is None:
-            workers = os.cpu_count() or 1
-        if workers < 0:
-            raise ValueError(f"workers must be >= 0, got {workers}")
-        self.workers = workers
-        self.scheduler = scheduler
-        self.host = host
-        self.client = None
-        self._cluster = None
-        self._depth = 0
-
-    @property
-    def in_process(self) -> bool:
-        return self.scheduler is None and self.workers == 0
-
-    def describe(self) -> str:
-        if self.scheduler:
-            if self.client is None:
-                return f"the workers of the scheduler at {self.scheduler}"
-            n = len(self.client.scheduler_info()["workers"])
-            return f"{n} workers of the scheduler at {self.scheduler}"
-        if self.in_process:
-            return "this process"
-        return f"{self.workers} local worker processes"
-
-    def __enter__(self):
-        self._depth += 1
-        if self.in_process or self._depth > 1:
-            return self
-        import logging
-
-        from distributed import Client, LocalCluster
-        if self.scheduler:
-            self.client = Client(self.scheduler)
-        else:
-            self._cluster = LocalCluster(
-                n_workers=self.workers, threads_per_worker=1,
-                processes=True, host=self.host, dashboard_address=None,
-                # The scheduler's HTTP server (always started) on a free
-                # port of ``host``, not on 8787 of every interface.
-                scheduler_kwargs={"dashboard_address": f"{self.host}:0"},
-                silence_logs=logging.ERROR)
-            self.client = Client(self._cluster)
-        return self
-
-    def __exit__(self, *exc):
-        self._depth -= 1
-        if self._depth > 0:
-            return
-        if self.client is not None:
-            self.client.close()
-        if self._cluster is not None:
-            self._cluster.close()
-        self.client = self._cluster = None
-
-    def map(self, fn, jobs, *, on_result=None, on_progress=None,
-            local_progress=None):
-        """``fn(*job)`` for each job; results in the order of ``jobs``.
-        ``on_result(i, result)`` is called as each finishes (in this
-        process); ``on_progress(message)`` with each PROGRESS_TOPIC
-        message of the workers.  In this process, ``local_progress(i)``
-        makes the ``progress`` callback of job i (passed as keyword)."""
-        jobs = list(jobs)
-        results = [None] * len(jobs)
-        if self.in_process:
-            for i, job in enumerate(jobs):
-                kwargs = {}
-                if local_progress is not None:
-                    kwargs["progress"] = local_progress(i)
-                results[i] = fn(*job, **kwargs)
-                if on_result:
-                    on_result(i, results[i])
-            return results
-        from distributed import as_completed
-        handler = None
-        if on_progress is not None:
-            def handler(event):
-                on_progress(event[1])
-            self.client.subscribe_topic(PROGRESS_TOPIC, handler)
-        try:
-            futures = {self.client.submit(fn, *job, pure=False, retries=1):
-                       i for i, job in enumerate(jobs)}
-            for future in as_completed(futures):
-                i = futures[future]
-                results[i] = future.result()
-                future.release()
-                if on_result:
-                    on_result(i, results[i])
-        finally:
-            if handler is not None:
-                self.client.unsubscribe_topic(PROGRESS_TOPIC)
-        return results
 
 
 # --- Streaming the rows ---------------------------------------------------------
@@ -750,8 +644,6 @@ def write_outputs(rows: list[dict], table: list[dict], out_dir, *,
     """Writes trials.csv, trials.json (with the table and ``meta``),
     fig10_errors.png and, when a path was recorded, fig12_path.png into
     ``out_dir``; returns {name: path}."""
-    from vib2move_drake.plotting import (plot_error_distribution,
-                                         plot_stage_path)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     public = [{k: v for k, v in r.items() if not k.startswith("_")}
@@ -856,7 +748,6 @@ def model_pulse_errors(text: str, seed: int, first: int, stop: int,
     scenario YAML ``text``: per pulse (position error m, angle error rad,
     camera position error m, camera angle error rad) -- model vs true plate
     and vs the camera.  Pulse i is drawn from its own seed [seed, 1, i]."""
-    from vib2move_drake.scenario import load_scenario
     scenario = load_scenario(data=text)
     params = scenario.planner.validate()
     model = params.model

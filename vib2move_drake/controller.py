@@ -42,11 +42,13 @@ import numpy as np
 from pydrake.systems.framework import (BasicVector, DiagramBuilder,
                                        EventStatus, LeafSystem)
 
-from vib2move_drake import ports
+from vib2move_drake import planner as stage_planner
+from vib2move_drake import ports, precise_planner
 from vib2move_drake.planner import (ANGLE_COMMAND, PI_ERROR, PI_FEEDFORWARD,
                                     PI_GAIN, PI_SAMPLE, STAGE, PlannerParams,
                                     StagePlanner)
 from vib2move_drake.plates import PlateSpec
+from vib2move_drake.precise_planner import PrecisePlanner, PrecisePlannerParams
 from vib2move_drake.validation import check_range
 
 
@@ -232,6 +234,18 @@ class PIController(LeafSystem):
         return EventStatus.Succeeded()
 
 
+def check_goal(plate: PlateSpec, start, goal, planner_params):
+    """Refuses, before anything moves, a reconfiguration the planner that
+    ``planner_params`` selects cannot do: the paper's
+    (vib2move_drake.planner.check_goal) or the precise planner's
+    (vib2move_drake.precise_planner.check_goal).  ValueError naming the
+    condition."""
+    if isinstance(planner_params, PrecisePlannerParams):
+        return precise_planner.check_goal(plate, start, goal,
+                                          planner_params)
+    return stage_planner.check_goal(plate, start, goal, planner_params)
+
+
 #: Controller inputs (station outputs) and outputs (station inputs).
 CONTROLLER_INPUTS = (ports.GRIPPER_POSE_MEASURED, ports.OBJECT_POSE_MEASURED,
                      ports.OBJECT_POSE_AGE, ports.VIBRATION_STATE)
@@ -253,32 +267,25 @@ def build_controller(plate: PlateSpec, goal,
     :func:`vib2move_drake.station.connect_by_port_name`.  The planner ends
     a simulation when the run is over (see :class:`StagePlanner`).
     """
-    from vib2move_drake.precise_planner import (PrecisePlanner,
-                                                PrecisePlannerParams)
     planner_params = (PrecisePlannerParams() if planner_params is None
                       else planner_params)
     builder = DiagramBuilder()
     if isinstance(planner_params, PrecisePlannerParams):
         planner = builder.AddNamedSystem(
             "planner", PrecisePlanner(plate, goal, planner_params))
-        for name in CONTROLLER_INPUTS:
-            builder.ExportInput(planner.GetInputPort(name), name)
-        for name in CONTROLLER_OUTPUTS + (STAGE,):
-            builder.ExportOutput(planner.GetOutputPort(name), name)
-        diagram = builder.Build()
-        diagram.set_name("controller")
-        return diagram
-    pi_params = PIParams() if pi_params is None else pi_params
-    planner = builder.AddNamedSystem(
-        "planner", StagePlanner(plate, goal, planner_params))
-    pi = builder.AddNamedSystem("pi", PIController(
-        pi_params, angle_min=planner_params.angle_min,
-        angle_max=planner_params.angle_max,
-        update_period=planner_params.update_period))
-    for name in (PI_ERROR, PI_FEEDFORWARD, PI_SAMPLE, STAGE, PI_GAIN):
-        builder.Connect(planner.GetOutputPort(name), pi.GetInputPort(name))
-    builder.Connect(pi.GetOutputPort(ANGLE_COMMAND),
-                    planner.GetInputPort(ANGLE_COMMAND))
+    else:
+        pi_params = PIParams() if pi_params is None else pi_params
+        planner = builder.AddNamedSystem(
+            "planner", StagePlanner(plate, goal, planner_params))
+        pi = builder.AddNamedSystem("pi", PIController(
+            pi_params, angle_min=planner_params.angle_min,
+            angle_max=planner_params.angle_max,
+            update_period=planner_params.update_period))
+        for name in (PI_ERROR, PI_FEEDFORWARD, PI_SAMPLE, STAGE, PI_GAIN):
+            builder.Connect(planner.GetOutputPort(name),
+                            pi.GetInputPort(name))
+        builder.Connect(pi.GetOutputPort(ANGLE_COMMAND),
+                        planner.GetInputPort(ANGLE_COMMAND))
     for name in CONTROLLER_INPUTS:
         builder.ExportInput(planner.GetInputPort(name), name)
     for name in CONTROLLER_OUTPUTS + (STAGE,):

@@ -598,6 +598,29 @@ def _min_lever_arm(key: tuple) -> float:
     return hi
 
 
+def check_poses_on_plate(plate: PlateSpec, start, goal, pad: float):
+    """``start`` and ``goal`` (relative poses q_r, m, m, rad) as arrays;
+    ValueError naming the pose when one is not a finite (x, y, phi) or puts
+    the pad (radius ``pad``, m) over the plate's edge (mm in the message).
+    The first check of every planner's goal check."""
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    for name, q in (("start", start), ("goal", goal)):
+        if q.shape != (3,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"{name} must be a finite (x, y, phi) pose, "
+                             f"got {q!r}")
+    for name, q in (("start", start), ("goal", goal)):
+        margin = float(plate.pad_margin(q, pad))
+        if margin < 0.0:
+            raise ValueError(
+                f"{name} {q[0]*1e3:.1f},{q[1]*1e3:.1f} mm puts the "
+                f"{pad*2e3:g} mm pad {-margin*1e3:.1f} mm over the edge of "
+                f"plate {plate.id} ({plate.width_mm:g} x "
+                f"{plate.height_mm:g} mm); the pad must lie fully on the "
+                f"plate")
+    return start, goal
+
+
 def check_goal(plate: PlateSpec, start, goal, params: PlannerParams):
     """Refuses a reconfiguration that cannot be done, before anything moves.
 
@@ -608,28 +631,11 @@ def check_goal(plate: PlateSpec, start, goal, params: PlannerParams):
     stage 2 from the centre, stage 3 at the goal) inside [angle_min,
     angle_max], at least ``angle_margin`` from its ends; and, when stage 3 must turn the plate, a lever arm of at
     least :func:`min_lever_arm` between goal point and centre of mass.
-    A :class:`~vib2move_drake.precise_planner.PrecisePlannerParams` gets
-    that planner's own check instead.
+    (vib2move_drake.controller.check_goal picks the check of the planner a
+    config selects.)
     """
-    from vib2move_drake import precise_planner       # (imports this module)
-    if isinstance(params, precise_planner.PrecisePlannerParams):
-        return precise_planner.check_goal(plate, start, goal, params)
-    start = np.asarray(start, dtype=float)
-    goal = np.asarray(goal, dtype=float)
-    for name, q in (("start", start), ("goal", goal)):
-        if q.shape != (3,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"{name} must be a finite (x, y, phi) pose, "
-                             f"got {q!r}")
-    pad = params.model.pad_radius
-    for name, q in (("start", start), ("goal", goal)):
-        margin = float(plate.pad_margin(q, pad))
-        if margin < 0.0:
-            raise ValueError(
-                f"{name} {q[0]*1e3:.1f},{q[1]*1e3:.1f} mm puts the "
-                f"{pad*2e3:g} mm pad {-margin*1e3:.1f} mm over the edge of "
-                f"plate {plate.id} ({plate.width_mm:g} x "
-                f"{plate.height_mm:g} mm); the pad must lie fully on the "
-                f"plate")
+    start, goal = check_poses_on_plate(plate, start, goal,
+                                       params.model.pad_radius)
     centre = params.model.pressure_centre
     turn = abs(float(wrap_angle(goal[2] - start[2])))
     lever = math.hypot(goal[0] - centre[0], goal[1] - centre[1])

@@ -40,8 +40,9 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from vib2move_drake import estimation, limit_surface, ports
-from vib2move_drake.planner import (STAGE, BasePlannerParams, PlannerParams, Stage,
-                                    StagePlanner, _check_int, aim_above,
+from vib2move_drake.planner import (STAGE, BasePlannerParams, PlannerParams,
+                                    Stage, StagePlanner, _check_int,
+                                    aim_above, check_poses_on_plate,
                                     goal_target, hang_angle)
 from vib2move_drake.plates import PlateSpec
 from vib2move_drake.se2 import wrap_angle
@@ -575,22 +576,8 @@ def check_goal(plate: PlateSpec, start, goal, params: PrecisePlannerParams):
     the centre, or the goal's hanging angle (its outward finish) outside
     the range less ``angle_margin``; a goal that needs a turn less than
     ``min_lever`` from the centre of mass."""
-    start = np.asarray(start, dtype=float)
-    goal = np.asarray(goal, dtype=float)
-    for name, q in (("start", start), ("goal", goal)):
-        if q.shape != (3,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"{name} must be a finite (x, y, phi) pose, "
-                             f"got {q!r}")
-    pad = params.model.pad_radius
-    for name, q in (("start", start), ("goal", goal)):
-        margin = float(plate.pad_margin(q, pad))
-        if margin < 0.0:
-            raise ValueError(
-                f"{name} {q[0]*1e3:.1f},{q[1]*1e3:.1f} mm puts the "
-                f"{pad*2e3:g} mm pad {-margin*1e3:.1f} mm over the edge of "
-                f"plate {plate.id} ({plate.width_mm:g} x "
-                f"{plate.height_mm:g} mm); the pad must lie fully on the "
-                f"plate")
+    start, goal = check_poses_on_plate(plate, start, goal,
+                                       params.model.pad_radius)
     centre = params.model.pressure_centre
     lever = math.hypot(goal[0], goal[1])
     turn = abs(float(wrap_angle(goal[2] - start[2])))

@@ -32,13 +32,13 @@ from pydrake.systems.framework import (BasicVector, DiagramBuilder,
 from pydrake.systems.primitives import LogVectorOutput, Multiplexer
 
 from vib2move_drake import ports
-from vib2move_drake.controller import build_controller
+from vib2move_drake.controller import build_controller, check_goal
 from vib2move_drake.devices import messages
 from vib2move_drake.hardware import log as runlog
 from vib2move_drake.hardware.station import (DrakeSignalPublisher,
                                              startup_error)
 from vib2move_drake.limit_surface import finger_in_object
-from vib2move_drake.planner import STAGE, Stage, check_goal
+from vib2move_drake.planner import STAGE, Stage
 from vib2move_drake.plates import get_plate
 from vib2move_drake.recording import Recording, add_view
 from vib2move_drake.robot.kinematics import UnreachablePoseError

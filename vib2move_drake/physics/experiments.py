@@ -23,6 +23,7 @@ from tqdm import tqdm
 from vib2move_drake import limit_surface, se2
 from vib2move_drake.limit_surface import LimitSurfaceParams
 from vib2move_drake.physics.params import PhysicsPlantParams
+from vib2move_drake.engine import Engine
 from vib2move_drake.physics.plate import PhysicsPlate
 from vib2move_drake.plates import PlateSpec, get_plate
 from vib2move_drake.validation import check_range
@@ -299,11 +300,11 @@ def _pulse_job(plate_id, params, starts, duration):
 def run_pulse_starts(starts, params: PhysicsPlantParams, duration: float, *,
                      engine=None, progress: bool = True, chunk: int = 2):
     """Runs one pulse of ``duration`` s from each (plate_id, q_r, theta_e)
-    of ``starts`` on ``engine`` (a :class:`vib2move_drake.bench.Engine`;
+    of ``starts`` on ``engine`` (a :class:`vib2move_drake.engine.Engine`;
     default this process), ``chunk`` pulses per task, with a tqdm progress
     bar; PulseResults in the order of ``starts``.  Each worker builds one
     PhysicsPlate per plate and parameters and reuses it."""
-    from vib2move_drake.bench import Engine
+
     jobs, slots = [], []
     for plate_id in sorted({s[0] for s in starts}):
         mine = [i for i, s in enumerate(starts) if s[0] == plate_id]
@@ -353,7 +354,7 @@ def physics_table_i(model: LimitSurfaceParams, *, plate_ids=range(1, 7),
     slide_speed fitted on that plate's ``fit_pulses`` fit pulses or nan),
     ``sim_per_wall`` and ``sim_per_cpu`` (simulated s per wall s / CPU s
     of one worker).  The pulses run on ``engine`` (a
-    :class:`vib2move_drake.bench.Engine`; default this process).
+    :class:`vib2move_drake.engine.Engine`; default this process).
     """
     params = (PhysicsPlantParams() if params is None else params).validate()
     check_range("pulses", pulses, 1, 100000, "")
