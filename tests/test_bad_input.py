@@ -28,6 +28,7 @@ def files(tmp_path_factory):
     root = tmp_path_factory.mktemp("bad")
     for name in ("adir", "adir.npz", "adir.html", "adir.lcmlog"):
         (root / name).mkdir()
+    (root / "afile").write_text("not a folder\n")
     (root / "typo.yaml").write_text("hardwre:\n  lcm_url: 'memq://'\n")
     (root / "broken.yaml").write_text("seed: [1,\n")
     (root / "binary.yaml").write_bytes(bytes(range(128, 256)))
@@ -88,7 +89,20 @@ CASES = [
     (["run", "--scenario", "sim", *GOAL], "--object"),
     ([*LOOP, "--log", "x.npz"], "--log 'x.npz' must end in .lcmlog"),
     ([*LOOP, "--log", "/proc/x.lcmlog"], "--log '/proc/x.lcmlog'"),
-    ([*LOOP, "--log", "adir.lcmlog"], "is a directory"),
+    ([*LOOP, "--log", "./adir.lcmlog"], "is a directory"),
+    ([*LOOP, "--out-dir", ".", "--log", "adir.lcmlog"], "is a directory"),
+    # --out-dir: a file, a folder that cannot be made or written, empty
+    ([*LOOP, "--out-dir", "afile"], "--out-dir 'afile' is a file"),
+    ([*LOOP, "--out-dir", "afile/sub"], "--out-dir 'afile/sub'"),
+    ([*LOOP, "--out-dir", "/proc/x"], "--out-dir '/proc/x': cannot be made"),
+    ([*LOOP, "--out-dir", "/proc"], "--out-dir '/proc': cannot be written"),
+    ([*LOOP, "--out-dir", ""], "--out-dir"),
+    ([*LOOP, "--out-dir", "afile", "--log", "x.lcmlog"], "is a file"),
+    (["sim", *GOAL, "--out-dir", "afile", "--log", "x.npz"], "is a file"),
+    (["run", "--scenario", "sim", "--object", "1", *GOAL, "--out-dir",
+      "/proc/x", "--log", "x.npz"], "--out-dir '/proc/x'"),
+    ([*LOOP, "--dry-run", "0"], "--dry-run"),
+    ([*LOOP, "--dry-run", "-3"], "--dry-run"),
     (["run", "--scenario", "sim", "--object", "1", *GOAL, "--log",
       "x.lcmlog"], "the sim station has none"),
     (_loopback_text("{interface: {lcm_url: bogus}}"),

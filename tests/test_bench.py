@@ -1,9 +1,12 @@
 """The bench (Table II / Table I in simulation) on a tiny run, and the
 ``sim`` / ``bench`` commands."""
 
+import contextlib
 import csv
+import io
 import json
 import math
+import shlex
 
 import numpy as np
 import pytest
@@ -160,6 +163,25 @@ def test_rows_carry_every_run_result_field_and_the_cost():
                                    "form is tcp://HOST:PORT"),
     (["--resume"], "--resume needs --out DIR"),
     (["--identify", "2"], "--identify fits the model to the physics plant"),
+    (["--trial", "1:0"], "--trial picks the trial of DIR/fig12_path.png: "
+                         "it needs --out DIR"),
+    (["--trial", "one", "--out", "x"], "--trial = 'one'; accepted form is "
+                                       "PLATE:N"),
+    (["--plates", "1", "--trials", "2", "--trial", "2:0", "--out", "x"],
+     "--trial 2:0: the bench runs plates [1], trials 0 to 1 each"),
+    (["--plates", "1", "--trials", "2", "--trial", "1:2", "--out", "x"],
+     "--trial 1:2: the bench runs plates [1], trials 0 to 1 each"),
+    (["--model", "--resume", "--out", "x"], "--resume applies to Table II"),
+    (["--model", "--trial", "1:0", "--out", "x"],
+     "--trial applies to Table II"),
+    (["--model", "--recycle", "3"], "--recycle applies to Table II"),
+    (["--model", "--robot"], "--robot applies to Table II"),
+    (["--model", "--plates", "1"], "--plates: Table I of the limit-surface "
+                                   "plate draws its pulses on all six"),
+    (["--fit-pulses", "5"], "--fit-pulses applies to --model --plant "
+                            "physics"),
+    (["--model", "--fit-pulses", "5"], "--fit-pulses applies to --model "
+                                       "--plant physics"),
 ])
 def test_bench_command_refuses_bad_options_in_one_line(capsys, argv,
                                                        message):
@@ -188,3 +210,73 @@ def test_a_planner_changed_per_plate_runs_goals_both_planners_accept():
         for params in (scenario.planner, changed):
             check_goal(get_plate(2), np.array(t.start), np.array(t.goal),
                        params)
+
+
+def test_each_rows_command_reruns_its_trial_and_fig12_is_the_chosen_one(
+        tmp_path, capsys):
+    assert main(["bench", "--plates", "1", "--trials", "2", "--workers",
+                 "0", "--out", str(tmp_path), "--trial", "1:1",
+                 "--json"]) == 0
+    files = json.loads(capsys.readouterr().out)["files"]
+    with open(tmp_path / "trials.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2
+    jsonl = [json.loads(line) for line in
+             (tmp_path / "trials.jsonl").read_text().splitlines()]
+    data = json.loads((tmp_path / "trials.json").read_text())
+    for row, streamed, kept in zip(rows, jsonl, data["trials"]):
+        assert row["command"].startswith("vib2move sim --no-robot "
+                                         "--object 1 --start ")
+        assert row["command"] == streamed["command"] == kept["command"]
+    # The Fig. 12 trial (1:1) was recorded; the other not.
+    assert "_path" in jsonl[1] and "_path" not in jsonl[0]
+    assert open(files["fig12"], "rb").read(4) == b"\x89PNG"
+    argv = shlex.split(rows[1]["command"])
+    assert argv[:2] == ["vib2move", "sim"]
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        main(argv[1:] + ["--json"])
+    rerun = json.loads(out.getvalue())
+    assert rerun["final_error_mm"] == float(rows[1]["final_error_mm"])
+    assert rerun["pulses"] == int(rows[1]["pulses"])
+
+
+def test_a_changed_scenario_is_in_the_command(tmp_path):
+    scenario = load_scenario()
+    scenario.robot.enabled = False
+    scenario.planner.r_error = 0.004
+    result = bench.run_bench(scenario, trials=1, seed=2, plate_ids=[2],
+                             progress=False)
+    (row,) = result["trials"]
+    argv = shlex.split(row["command"])
+    assert argv[2] == "--scenario-text"
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        main(argv[1:] + ["--json"])
+    assert json.loads(out.getvalue())["final_error_mm"] == \
+        row["final_error_mm"]
+
+
+def test_bench_model_out_writes_the_table_i_csv_and_figure(tmp_path,
+                                                         capsys):
+    assert main(["bench", "--model", "--trials", "20", "--workers", "0",
+                 "--out", str(tmp_path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    with open(tmp_path / "table_i_pulses.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 20 == out["pulses"]
+    for column in ("pulse", "plate", "predicted_displacement_mm",
+                   "observed_displacement_mm", "predicted_rotation_deg",
+                   "observed_rotation_deg", "error_mm", "error_deg"):
+        assert column in rows[0]
+    errors = [float(r["error_mm"]) for r in rows]
+    assert out["rmse_position_mm"] == pytest.approx(
+        math.sqrt(np.mean(np.square(errors))))
+    # The model's error is the difference of its and the plate's motion.
+    r = rows[0]
+    assert float(r["error_mm"]) == pytest.approx(math.hypot(
+        float(r["predicted_dx_mm"]) - float(r["observed_dx_mm"]),
+        float(r["predicted_dy_mm"]) - float(r["observed_dy_mm"])))
+    assert (tmp_path / "table_i.png").read_bytes()[:4] == b"\x89PNG"
+    assert json.loads((tmp_path / "table_i.json").read_text())[
+        "pulses"] == 20

@@ -33,6 +33,7 @@ import hashlib
 import json
 import math
 import os
+import shlex
 import subprocess
 import sys
 import threading
@@ -47,7 +48,8 @@ from vib2move_drake import limit_surface
 from vib2move_drake.controller import check_goal
 from vib2move_drake.engine import PROGRESS_TOPIC, Engine
 from vib2move_drake.planner import PlannerParams
-from vib2move_drake.plotting import plot_error_distribution, plot_stage_path
+from vib2move_drake.plotting import (plot_error_distribution,
+                                     plot_model_errors, plot_stage_path)
 from vib2move_drake.plates import PlateSpec, load_plates
 from vib2move_drake.run import run_reconfiguration
 from vib2move_drake.scenario import load_scenario
@@ -155,6 +157,59 @@ def trial_scenario(text: str, trial: Trial):
     scenario.task.start = list(trial.start)
     scenario.task.goal = list(trial.goal)
     return scenario
+
+
+def _number_text(value: float, to_si, from_si) -> str:
+    """The shortest repr near ``from_si(value)`` that ``to_si`` maps back to
+    ``value`` exactly (the command line's mm / degrees parse to the trial's
+    own floats); the plain repr if none of the neighbours does."""
+    guess = from_si(value)
+    candidate = guess
+    for _ in range(8):
+        if to_si(float(repr(candidate))) == value:
+            return repr(candidate)
+        candidate = float(np.nextafter(candidate, math.inf if to_si(
+            candidate) < value else -math.inf))
+    return repr(guess)
+
+
+def _pose_text(q) -> str:
+    x = _number_text(q[0], lambda v: v / 1000.0, lambda v: v * 1e3)
+    y = _number_text(q[1], lambda v: v / 1000.0, lambda v: v * 1e3)
+    phi = _number_text(q[2], math.radians, math.degrees)
+    return f"{x},{y},{phi}"
+
+
+#: The `vib2move sim` options of the bench's default scenario (the bundled
+#: sim with the planar gripper).
+DEFAULT_COMMAND = ("vib2move", "sim", "--no-robot")
+
+
+def trial_command(trial: Trial, prefix=DEFAULT_COMMAND) -> str:
+    """The `vib2move sim` command line that runs ``trial`` alone:
+    ``prefix`` (the program and the scenario's options) with the trial's
+    plate, start, goal (mm, mm, degrees, exact) and seed."""
+    return shlex.join([*prefix, "--object", str(trial.plate_id),
+                       "--start", _pose_text(trial.start),
+                       "--goal", _pose_text(trial.goal),
+                       "--seed", str(trial.seed)])
+
+
+def command_prefix(text: str) -> list[str]:
+    """`vib2move sim` options that load the scenario YAML ``text`` (up to
+    the trial's seed and task): DEFAULT_COMMAND (or it with the robot) when
+    ``text`` is the bundled sim scenario, else the whole YAML as
+    --scenario-text."""
+    probe = Trial(1, 0, 0, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 0)
+    mine = scenario_text(trial_scenario(text, probe))
+    for prefix in (DEFAULT_COMMAND, ("vib2move", "sim")):
+        default = load_scenario("sim")
+        if "--no-robot" in prefix:
+            default.robot.enabled = False
+        if scenario_text(trial_scenario(scenario_text(default),
+                                        probe)) == mine:
+            return list(prefix)
+    return ["vib2move", "sim", "--scenario-text", text]
 
 
 def _jsonable(value):
@@ -488,16 +543,19 @@ def _changed_planner(scenario, changes: dict) -> PlannerParams:
 def run_trials(scenario, trials: list[Trial], *, engine: Engine | None =
                None, recycle: int = DEFAULT_RECYCLE, progress: bool = True,
                record_first: bool = False, on_row=None, initial: int = 0,
-               planner_by_plate: dict | None = None) -> list[dict]:
+               planner_by_plate: dict | None = None,
+               record=()) -> list[dict]:
     """Runs ``trials`` of ``scenario`` on ``engine`` (default: a local
     cluster, one worker per CPU); rows in trial order.  ``on_row(row)`` is
     called as each finishes; ``record_first`` keeps the first trial's path
-    (for Fig. 12); ``recycle``: see :func:`run_trial_task`;
+    (for Fig. 12), as do the (plate, trial) keys in ``record``;
+    ``recycle``: see :func:`run_trial_task`;
     ``planner_by_plate``: see :func:`plate_scenarios`."""
     texts = plate_scenarios(scenario, planner_by_plate,
                             sorted({t.plate_id for t in trials}))
     jobs = [(texts[t.plate_id], dataclasses.asdict(t),
-             record_first and i == 0, recycle)
+             (record_first and i == 0)
+             or (t.plate_id, t.trial) in set(map(tuple, record)), recycle)
             for i, t in enumerate(trials)]
     bar = _Progress(len(jobs) + initial, progress, initial=initial)
 
@@ -640,9 +698,10 @@ def expected_wall_time(rows: list[dict], workers: int) -> float:
 
 
 def write_outputs(rows: list[dict], table: list[dict], out_dir, *,
-                  meta: dict) -> dict:
+                  meta: dict, figure_trial=None) -> dict:
     """Writes trials.csv, trials.json (with the table and ``meta``),
-    fig10_errors.png and, when a path was recorded, fig12_path.png into
+    fig10_errors.png and, when a path was recorded, fig12_path.png (of
+    the (plate, trial) ``figure_trial``, default the first recorded) into
     ``out_dir``; returns {name: path}."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -656,7 +715,9 @@ def write_outputs(rows: list[dict], table: list[dict], out_dir, *,
         json.dump({"meta": meta, "table": table, "trials": public}, f,
                   indent=1)
     plot_error_distribution(public, files["fig10"])
-    recorded = [r for r in rows if "_path" in r]
+    recorded = [r for r in rows if "_path" in r and (
+        figure_trial is None
+        or (r["plate"], r["trial"]) == tuple(figure_trial))]
     if recorded:
         r = recorded[0]
         files["fig12"] = out / "fig12_path.png"
@@ -664,7 +725,10 @@ def write_outputs(rows: list[dict], table: list[dict], out_dir, *,
                          math.radians(r["goal_phi_deg"])])
         plot_stage_path(np.asarray(r["_path"]), load_plates()[r["plate"]],
                         goal, files["fig12"],
-                        title=f"plate {r['plate']}, trial {r['trial']}")
+                        title=f"plate {r['plate']}, trial {r['trial']}: "
+                              f"final error {r['final_error_mm']:.2f} mm, "
+                              f"{r['final_error_deg']:.2f} deg",
+                        command=r.get("command"))
     if not files["jsonl"].exists():
         del files["jsonl"]
     return {k: str(v) for k, v in files.items()}
@@ -674,7 +738,8 @@ def run_bench(scenario, *, trials: int = 10, seed: int = 0,
               engine: Engine | None = None, recycle: int = DEFAULT_RECYCLE,
               progress: bool = True, out_dir=None, resume: bool = False,
               plate_ids=None, planner_by_plate: dict | None = None,
-              goal_planners: dict | None = None) -> dict:
+              goal_planners: dict | None = None, command=None,
+              figure_trial=None) -> dict:
     """Table II in simulation on ``engine`` (default: this process).
 
     With ``out_dir`` the rows stream to trials.jsonl / trials.csv there as
@@ -684,6 +749,13 @@ def run_bench(scenario, *, trials: int = 10, seed: int = 0,
     per plate (:func:`plate_scenarios`, e.g. a model identified on the
     plant); its goals are those it accepts too, as are those of
     ``goal_planners`` (same form; the planner run is not changed by it).
+    Every row's ``command`` is the `vib2move sim` command line that runs
+    that trial alone (:func:`trial_command`): ``command`` is its prefix
+    (program and scenario options, e.g. from the bench's own options;
+    default :func:`command_prefix` of the scenario), used on plates whose
+    planner ``planner_by_plate`` leaves alone.  ``figure_trial`` (plate,
+    trial) is the trial of Fig. 12 (default the first); ValueError if it is
+    not in the bench.
     Returns {"table", "trials", "files", "wall_time_s", "cost", "ran",
     "engine"}."""
     wall = time.perf_counter()
@@ -692,6 +764,23 @@ def run_bench(scenario, *, trials: int = 10, seed: int = 0,
     texts = plate_scenarios(scenario, planner_by_plate,
                             sorted({t.plate_id for t in plan}))
     text = "".join(texts[p] for p in sorted(texts))
+    keys = [(t.plate_id, t.trial) for t in plan]
+    if figure_trial is None:
+        figure_trial = keys[0]
+    figure_trial = tuple(figure_trial)
+    if figure_trial not in keys:
+        raise ValueError(
+            f"--trial {figure_trial[0]}:{figure_trial[1]} is not in the "
+            f"bench; accepted are plates "
+            f"{sorted({p for p, _ in keys})} and trials 0 to "
+            f"{trials - 1}")
+    commands = {}
+    for t in plan:
+        if (planner_by_plate or {}).get(t.plate_id) or command is None:
+            prefix = command_prefix(texts[t.plate_id])
+        else:
+            prefix = command
+        commands[(t.plate_id, t.trial)] = trial_command(t, prefix)
     engine = engine or Engine(workers=0)
     meta = {"seed": seed, "trials_per_plate": trials,
             "plates": sorted({t.plate_id for t in plan}),
@@ -709,18 +798,35 @@ def run_bench(scenario, *, trials: int = 10, seed: int = 0,
     elif resume:
         raise ValueError("resume needs an output directory (--out)")
     todo = [t for t in plan if (t.plate_id, t.trial, t.seed) not in done]
+
+    def with_command(row):
+        row["command"] = commands[(row["plate"], row["trial"])]
+        if log:
+            log.append(row)
+
     with engine:
         new = run_trials(scenario, todo, engine=engine, recycle=recycle,
                          progress=progress,
-                         record_first=(out_dir is not None and bool(todo)
-                                       and todo[0] is plan[0]),
-                         on_row=log.append if log else None,
+                         record=[figure_trial] if out_dir is not None
+                         else (),
+                         on_row=with_command,
                          initial=len(plan) - len(todo),
                          planner_by_plate=planner_by_plate)
         described = engine.describe()
     by_key = dict(done)
     by_key.update({(r["plate"], r["trial"], r["seed"]): r for r in new})
     rows = [by_key[(t.plate_id, t.trial, t.seed)] for t in plan]
+    for r in rows:
+        r["command"] = commands[(r["plate"], r["trial"])]
+    if out_dir is not None:
+        # A resumed bench may hold the figure's trial without its path:
+        # the trial is a pure function of its inputs, so it is run again.
+        i = keys.index(figure_trial)
+        if "_path" not in rows[i]:
+            path_row = trial_row(texts[plan[i].plate_id], plan[i],
+                                 record_path=True)
+            rows[i] = dict(rows[i], _path=path_row["_path"],
+                           _stages=path_row["_stages"])
     table = table_ii(rows)
     wall = time.perf_counter() - wall
     spent = cost(rows)
@@ -728,7 +834,8 @@ def run_bench(scenario, *, trials: int = 10, seed: int = 0,
     if out_dir is not None:
         files = write_outputs(rows, table, out_dir, meta=dict(
             meta, engine=described, recycle=recycle,
-            wall_time_s=wall, ran=len(todo), cost=spent))
+            wall_time_s=wall, ran=len(todo), cost=spent),
+            figure_trial=figure_trial)
     return {"table": table,
             "trials": [{k: v for k, v in r.items() if not k.startswith("_")}
                        for r in rows],
@@ -747,7 +854,10 @@ def model_pulse_errors(text: str, seed: int, first: int, stop: int,
     """Pulses ``first`` .. ``stop - 1`` of :func:`model_bench` for the
     scenario YAML ``text``: per pulse (position error m, angle error rad,
     camera position error m, camera angle error rad) -- model vs true plate
-    and vs the camera.  Pulse i is drawn from its own seed [seed, 1, i]."""
+    and vs the camera, then the pulse: plate id, start q_r (m, m, rad),
+    gripper angle (rad), the model's predicted and the true plate's change
+    of q_r (dx m, dy m, dphi rad each).  Pulse i is drawn from its own
+    seed [seed, 1, i]."""
     scenario = load_scenario(data=text)
     params = scenario.planner.validate()
     model = params.model
@@ -795,14 +905,19 @@ def model_pulse_errors(text: str, seed: int, first: int, stop: int,
                 seen_start, theta, model, delta, steps)[-1]
             row[2] = math.hypot(*(predicted_seen[:2] - seen_end[:2]))
             row[3] = float(wrap_angle(predicted_seen[2] - seen_end[2]))
+        row += [plate.id, *map(float, q), float(theta),
+                *map(float, predicted[:2] - q[:2]),
+                float(wrap_angle(predicted[2] - q[2])),
+                *map(float, actual[:2] - q[:2]),
+                float(wrap_angle(actual[2] - q[2]))]
         out.append(row)
     return out
 
 
 def model_bench(scenario, *, pulses: int = PAPER_TABLE_I["pulses"],
                 seed: int = 0, with_camera: bool = True,
-                engine: Engine | None = None, progress: bool = False
-                ) -> dict:
+                engine: Engine | None = None, progress: bool = False,
+                out_dir=None) -> dict:
     """Table I in simulation: single pulses from random poses, on
     ``engine`` (default this process), MODEL_CHUNK pulses a task.
 
@@ -814,6 +929,11 @@ def model_bench(scenario, *, pulses: int = PAPER_TABLE_I["pulses"],
     finger's position in the plate (mm) and of the relative angle (deg),
     model vs true plate, and -- ``with_camera`` -- vs the camera's
     measurement of the true plate (noise on both ends of the pulse).
+    With ``out_dir`` writes there table_i_pulses.csv (a row per pulse,
+    :func:`pulse_rows`), table_i.json (the result) and table_i.png
+    (predicted against observed displacement and rotation,
+    :func:`vib2move_drake.plotting.plot_model_errors`); their paths in
+    "files".
     """
     scenario.planner.validate()
     if not isinstance(scenario.simulated_plate, LimitSurfacePlate):
@@ -843,4 +963,47 @@ def model_bench(scenario, *, pulses: int = PAPER_TABLE_I["pulses"],
         out["camera_rmse_position_mm"] = rmse(errors[:, 2]) * 1e3
         out["camera_rmse_orientation_deg"] = math.degrees(rmse(
             errors[:, 3]))
+    if out_dir is not None:
+        out["files"] = write_model_outputs(pulse_rows(errors), out, out_dir)
     return out
+
+
+def pulse_rows(errors) -> list[dict]:
+    """Table I's pulses (rows of :func:`model_pulse_errors`) as dicts (mm,
+    degrees): pulse, plate, start, gripper angle, the model's predicted
+    and the true plate's observed displacement (the finger's, in the plate)
+    and rotation (of the relative angle), and the model's errors against
+    the true plate and against the camera."""
+    rows = []
+    for i, e in enumerate(np.asarray(errors, dtype=float)):
+        rows.append({
+            "pulse": i, "plate": int(e[4]),
+            "start_x_mm": e[5] * 1e3, "start_y_mm": e[6] * 1e3,
+            "start_phi_deg": math.degrees(e[7]),
+            "gripper_angle_deg": math.degrees(e[8]),
+            "predicted_dx_mm": e[9] * 1e3, "predicted_dy_mm": e[10] * 1e3,
+            "predicted_displacement_mm": math.hypot(e[9], e[10]) * 1e3,
+            "predicted_rotation_deg": math.degrees(e[11]),
+            "observed_dx_mm": e[12] * 1e3, "observed_dy_mm": e[13] * 1e3,
+            "observed_displacement_mm": math.hypot(e[12], e[13]) * 1e3,
+            "observed_rotation_deg": math.degrees(e[14]),
+            "error_mm": e[0] * 1e3, "error_deg": math.degrees(e[1]),
+            "camera_error_mm": e[2] * 1e3,
+            "camera_error_deg": math.degrees(e[3])})
+    return rows
+
+
+def write_model_outputs(rows: list[dict], result: dict, out_dir) -> dict:
+    """Table I's table_i_pulses.csv, table_i.json and table_i.png in
+    ``out_dir``; {name: path}."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = {"csv": out / "table_i_pulses.csv",
+             "json": out / "table_i.json", "figure": out / "table_i.png"}
+    write_csv(files["csv"], rows)
+    files["json"].write_text(json.dumps(
+        {k: v for k, v in result.items() if k != "files"}, indent=1))
+    plot_model_errors(rows, files["figure"],
+                      rmse_position_mm=result["rmse_position_mm"],
+                      rmse_orientation_deg=result["rmse_orientation_deg"])
+    return {k: str(v) for k, v in files.items()}

@@ -171,32 +171,50 @@ def plot_error_distribution(rows, filename):
     plt.close(fig)
 
 
-def plot_stage_path(path, plate, goal, filename, title=""):
+def _stage_spans(path):
+    """[(stage, first index, last index)] of the consecutive runs of one
+    stage in ``path``'s stage column (the last index is the next run's
+    first sample, so the runs join up)."""
+    stages = np.asarray(path)[:, 4].astype(int)
+    spans, begin = [], 0
+    for k in range(1, len(stages) + 1):
+        if k == len(stages) or stages[k] != stages[begin]:
+            spans.append((int(stages[begin]), begin,
+                          min(k, len(stages) - 1)))
+            begin = k
+    return spans
+
+
+def plot_stage_path(path, plate, goal, filename, title="", command=None):
     """The paper's Fig. 12: the finger's path in the plate frame, the three
-    stages shaded.
+    stages shaded, and the relative angle phi (degrees) against time with
+    the stages shaded the same way and the goal angle as a line.
 
     ``path`` is (n, 5) rows (t s, x m, y m, phi rad, stage) of the true q_r;
     ``goal`` the goal q_g (m, m, rad).  Axes in mm; the pad drawn at the
-    start and the goal.
+    start and the goal.  ``command`` (the trial's `vib2move sim` command
+    line) is written under the panels.
     """
+    import textwrap
+
     path = np.asarray(path, dtype=float)
-    fig, ax = plt.subplots(figsize=(5, 7))
+    fig, (ax, ax_phi) = plt.subplots(
+        1, 2, figsize=(11, 7), gridspec_kw={"width_ratios": [1, 1.3]})
     ax.add_patch(Polygon(plate.outline() * 1e3, closed=True, fill=False,
                          edgecolor="k", lw=1.5))
     ax.plot(0, 0, "k+", ms=12, label="centre of mass")
-    stages = path[:, 4].astype(int)
-    for stage, colour in STAGE_COLOURS.items():
-        mask = stages == stage
-        if not mask.any():
-            continue
-        idx = np.flatnonzero(mask)
-        # Include the next sample so the stages join up.
-        idx = np.unique(np.append(idx, min(idx[-1] + 1, len(path) - 1)))
-        xy = path[idx, 1:3] * 1e3
+    labelled = set()
+    for stage, first, last in _stage_spans(path):
+        colour = STAGE_COLOURS.get(stage, "0.5")
+        label = None if stage in labelled else STAGE_LABELS.get(
+            stage, f"stage {stage}")
+        labelled.add(stage)
+        xy = path[first:last + 1, 1:3] * 1e3
         ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=10, alpha=0.25,
                 solid_capstyle="round")
-        ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.5,
-                label=STAGE_LABELS[stage])
+        ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.5, label=label)
+        ax_phi.axvspan(path[first, 0], path[last, 0], color=colour,
+                       alpha=0.15, lw=0, label=label)
     pad = 15.0
     ax.add_patch(Circle(path[0, 1:3] * 1e3, pad, fill=False, ls="--",
                         color="0.4"))
@@ -211,6 +229,67 @@ def plot_stage_path(path, plate, goal, filename, title=""):
     ax.set_ylabel("y in plate frame (mm)")
     ax.set_title(title or "finger path in the plate frame")
     ax.legend(loc="lower right", fontsize=7)
+    ax_phi.plot(path[:, 0], np.degrees(path[:, 3]), "k", lw=1.5,
+                label="relative angle")
+    ax_phi.axhline(np.degrees(goal[2]), color="tab:red", ls="--",
+                   label="goal angle")
+    ax_phi.set_xlabel("time (s)")
+    ax_phi.set_ylabel("relative angle phi (deg)")
+    ax_phi.set_title("relative angle against time")
+    ax_phi.grid(alpha=0.3)
+    ax_phi.legend(loc="best", fontsize=7)
+    bottom = 0.0
+    if command:
+        lines = textwrap.wrap(command, 150, break_on_hyphens=False)[:8]
+        fig.text(0.01, 0.01, "rerun: " + "\n".join(lines), fontsize=7,
+                 family="monospace", va="bottom", ha="left")
+        bottom = min(0.4, 0.03 + 0.022 * len(lines))
+    fig.tight_layout(rect=(0, bottom, 1, 1))
+    fig.savefig(filename, dpi=120)
+    plt.close(fig)
+
+
+def plot_model_errors(rows, filename, rmse_position_mm=None,
+                      rmse_orientation_deg=None):
+    """Table I as a figure: the model's predicted against the observed
+    (true plate) displacement (mm) and rotation (deg) of each pulse, two
+    scatter panels with the y = x line; the RMSEs (of the model's position
+    and angle error) in the titles.
+
+    ``rows`` are the per-pulse rows of :func:`vib2move_drake.bench.
+    model_bench` (``predicted_displacement_mm``,
+    ``observed_displacement_mm``, ``predicted_rotation_deg``,
+    ``observed_rotation_deg``, ``error_mm``, ``error_deg``).
+    """
+    def column(key):
+        return np.array([r[key] for r in rows], dtype=float)
+
+    if rmse_position_mm is None:
+        rmse_position_mm = float(np.sqrt(np.mean(column("error_mm") ** 2)))
+    if rmse_orientation_deg is None:
+        rmse_orientation_deg = float(np.sqrt(np.mean(
+            column("error_deg") ** 2)))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.8))
+    for ax, kind, unit, value in (
+            (axes[0], "displacement", "mm", rmse_position_mm),
+            (axes[1], "rotation", "deg", rmse_orientation_deg)):
+        observed = column(f"observed_{kind}_{unit}")
+        predicted = column(f"predicted_{kind}_{unit}")
+        ax.plot(observed, predicted, "o", ms=3, alpha=0.5,
+                color=TRANSLATION_COLOUR if kind == "displacement"
+                else ROTATION_COLOUR)
+        both = np.concatenate([observed, predicted])
+        low, high = (float(both.min()), float(both.max())) if both.size \
+            else (0.0, 1.0)
+        ax.plot([low, high], [low, high], "k--", lw=1, label="y = x")
+        ax.set_xlabel(f"observed {kind} per pulse ({unit})")
+        ax.set_ylabel(f"predicted {kind} per pulse ({unit})")
+        ax.set_title(f"{kind}: RMSE {value:.3f} {unit} "
+                     f"({len(observed)} pulses)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    fig.suptitle("Table I: the model's prediction of single pulses")
     fig.tight_layout()
     fig.savefig(filename, dpi=120)
     plt.close(fig)

@@ -77,7 +77,10 @@ class RunResult:
     (LCM stations; None for the simulated one).  path: (n, 5) rows (t s, x
     m, y m, phi rad, stage) of the true q_r, when recorded; recording: the
     run's Recording, when recorded; log_path: the .npz or .lcmlog written,
-    if any.
+    if any.  dry_run: for a dry run (``run_reconfiguration(dry_run=N)``)
+    {"poses": pulse slots reached, "requested": N, "complete": whether N
+    were reached (or the planner finished) with nothing stopping the run},
+    else None; a dry run is never a success (the goal is not reached).
     """
     station: str
     success: bool
@@ -98,6 +101,7 @@ class RunResult:
     interrupted: str | None = None
     rejected: dict = dataclasses.field(default_factory=dict)
     relay_off: bool | None = None
+    dry_run: dict | None = None
 
     def summary(self) -> dict:
         """The JSON fields of ``vib2move sim --json`` / ``run --json``
@@ -115,6 +119,8 @@ class RunResult:
             out["relay_off"] = self.relay_off
         if self.interrupted is not None:
             out["interrupted"] = self.interrupted
+        if self.dry_run is not None:
+            out["dry_run"] = self.dry_run
         return out
 
 
@@ -369,13 +375,17 @@ class RunInputError(ValueError):
 
 #: s of station time between checks of a run's ``stop_requested``.
 STOP_CHECK_PERIOD = 0.1
+#: Pulse slots (poses aimed and held for a pulse) a dry run goes through
+#: unless told otherwise.
+DRY_RUN_POSES = 5
 
 
 def run_reconfiguration(scenario, *, variation=None, lcm=None,
                         log_path=None, record: bool = False,
                         record_path: bool = False, meshcat=None,
                         html_path=None, realtime_rate: float | None = None,
-                        progress=None, stop_requested=None) -> RunResult:
+                        progress=None, stop_requested=None,
+                        dry_run: int | None = None) -> RunResult:
     """Runs one reconfiguration of ``scenario`` on the station it names
     until the planner is done or failed (it fails itself after
     ``planner.time_budget`` s).
@@ -428,6 +438,13 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
     context = simulator.get_mutable_context()
+    if dry_run is not None:
+        if int(dry_run) < 1:
+            raise RunInputError(f"dry run of {dry_run} poses; give 1 or "
+                                f"more")
+        # Off before anything is published: even the first heartbeat.
+        built.gate.switch_off(built.gate.GetMyMutableContextFromRoot(
+            context))
     if realtime_rate is None:
         realtime_rate = (1.0 if live else
                          scenario.simulator.target_realtime_rate)
@@ -462,7 +479,8 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
             started = True
         horizon = scenario.planner.time_budget + HORIZON_MARGIN
         step = min(0.5 if progress else horizon,
-                   STOP_CHECK_PERIOD if stop_requested else horizon)
+                   STOP_CHECK_PERIOD if stop_requested or dry_run
+                   else horizon)
         while interrupted is None and context.get_time() < horizon:
             status = simulator.AdvanceTo(min(horizon,
                                              context.get_time() + step))
@@ -470,6 +488,9 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
                 progress(context.get_time(), int(built.stage_port.Eval(
                     controller.GetMyContextFromRoot(context))[0]))
             if status.reason() == TERMINATED:
+                break
+            if dry_run and planner_outcome(controller, context)[2] >= \
+                    dry_run:
                 break
             interrupted = asked()
         if interrupted is not None:
@@ -494,10 +515,20 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
         if stopped is None and stage not in (Stage.DONE, Stage.FAILED):
             reason = f"stopped in stage {stage.name.lower()}"
         reason = stopped or reason or "goal reached"
+        dry = None
+        if dry_run is not None:
+            reached = min(pulses, int(dry_run))
+            complete = stopped is None and (
+                reached >= dry_run or stage == Stage.DONE)
+            dry = {"poses": reached, "requested": int(dry_run),
+                   "complete": complete}
+            said = f"dry run: {reached} poses reached, vibration never on"
+            reason = said if complete else f"{said}; then {reason}"
+            finished = False
         q_r, scored_on = _final_q_r(station, context)
         error_mm, error_deg = goal_errors(q_r, goal)
         success = finished and goal_met(scenario, error_mm, error_deg)
-        if finished and not success:
+        if finished and not success and dry is None:
             reason = (f"{reason}; but the goal is not met: "
                       f"{error_mm:.1f} mm, {error_deg:.1f} deg from it "
                       f"({scored_on}; r_error "
@@ -519,8 +550,9 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
                 recording.save(log_path)
         if html_path is not None:
             export_html(meshcat, html_path)
-    vibrating = controller.GetOutputPort(ports.VIBRATION_COMMAND).Eval(
-        controller.GetMyContextFromRoot(context))[0] > 0.5
+    # What went to the station (after the gate), at the end.
+    vibrating = built.gate.get_output_port().Eval(
+        built.gate.GetMyContextFromRoot(context))[0] > 0.5
     return RunResult(
         station=station.kind, success=success, reason=reason,
         final_error_mm=error_mm, final_error_deg=error_deg,
@@ -533,7 +565,8 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
         path=(logged_path(built.loggers, context)
               if "finger" in built.loggers else None),
         recording=recording, all_stages_finished=finished,
-        interrupted=interrupted, rejected=rejected, relay_off=relay_off)
+        interrupted=interrupted, rejected=rejected, relay_off=relay_off,
+        dry_run=dry)
 
 
 def _stop_lcm_station(station, built, context, started, success, reason,

@@ -34,9 +34,16 @@ def add_arguments(parser):
                         help="print the table as JSON")
     parser.add_argument("--out", metavar="DIR", default=None,
                         help="stream each finished trial to "
-                             "DIR/trials.jsonl and trials.csv; at the end "
-                             "write trials.json, fig10_errors.png and "
-                             "fig12_path.png")
+                             "DIR/trials.jsonl and trials.csv (each row "
+                             "with the `vib2move sim` command that reruns "
+                             "it); at the end write trials.json, "
+                             "fig10_errors.png and fig12_path.png; with "
+                             "--model: table_i_pulses.csv (a row per "
+                             "pulse), table_i.json and table_i.png")
+    parser.add_argument("--trial", metavar="PLATE:N", default=None,
+                        help="with --out: the trial of fig12_path.png, "
+                             "plate PLATE's trial N (0 is the first; "
+                             "default the bench's first trial)")
     parser.add_argument("--resume", action="store_true",
                         help="with --out: run only the trials missing from "
                              "DIR/trials.jsonl (same scenario and seed)")
@@ -90,7 +97,7 @@ def add_arguments(parser):
                         help="with --identify: keep the scenario's planner, "
                              "only sample the goals the identified one "
                              "accepts too (the 'before' of the same goals)")
-    parser.add_argument("--fit-pulses", type=int, default=40,
+    parser.add_argument("--fit-pulses", type=int, default=None,
                         metavar="N",
                         help="--model --plant physics: pulses the slide "
                              "speed is fitted on (default 40)")
@@ -115,10 +122,50 @@ def check_arguments(args):
         raise ValueError("--identify-goals-only needs --identify N")
     if args.resume and args.out is None:
         raise ValueError("--resume needs --out DIR (the bench to finish)")
-    if args.model and (args.out is not None or args.resume
-                       or args.identify):
-        raise ValueError("--out, --resume and --identify apply to Table II "
-                         "(without --model)")
+    if args.trial is not None:
+        parse_trial(args.trial)
+        if args.out is None:
+            raise ValueError("--trial picks the trial of DIR/fig12_path.png:"
+                             " it needs --out DIR")
+    if args.model:
+        for name, given in (("--resume", args.resume),
+                            ("--identify", args.identify),
+                            ("--identify-goals-only",
+                             args.identify_goals_only),
+                            ("--trial", args.trial is not None),
+                            ("--recycle", args.recycle is not None),
+                            ("--robot", args.robot)):
+            if given:
+                raise ValueError(f"{name} applies to Table II (without "
+                                 f"--model)")
+    elif args.fit_pulses is not None:
+        raise ValueError("--fit-pulses applies to --model --plant physics")
+
+
+def parse_trial(text: str) -> tuple[int, int]:
+    """--trial PLATE:N as (plate, trial)."""
+    match = re.match(r"^\s*(\d+)\s*:\s*(\d+)\s*$", text)
+    if not match:
+        raise ValueError(f"--trial = {text!r}; accepted form is PLATE:N, "
+                         f"e.g. 1:0 (plate 1's first trial)")
+    return int(match.group(1)), int(match.group(2))
+
+
+def sim_command_prefix(args) -> list[str]:
+    """The `vib2move sim` options that load the scenario this bench runs
+    (its --scenario, --scenario-text, --plant, --ideal, --robot)."""
+    prefix = ["vib2move", "sim"]
+    if args.scenario != "sim":
+        prefix += ["--scenario", args.scenario]
+    if args.scenario_text:
+        prefix += ["--scenario-text", args.scenario_text]
+    if args.plant:
+        prefix += ["--plant", args.plant]
+    if args.ideal:
+        prefix.append("--ideal")
+    if not args.robot:
+        prefix.append("--no-robot")
+    return prefix
 
 
 def make_engine(args):
@@ -130,6 +177,13 @@ def make_engine(args):
 def run(args) -> int:
     check_arguments(args)
     plate_ids = _plate_ids(args)
+    if args.trial is not None:
+        plate, trial = parse_trial(args.trial)
+        plates = plate_ids or list(range(1, 7))
+        trials = args.trials or 10
+        if plate not in plates or trial >= trials:
+            raise ValueError(f"--trial {args.trial}: the bench runs plates "
+                             f"{plates}, trials 0 to {trials - 1} each")
     # Drake is imported here: the parser must build without it (the Pi).
     from vib2move_drake import bench
     from vib2move_drake.physics import PhysicsPlantParams
@@ -156,12 +210,23 @@ def run(args) -> int:
     if not args.robot:
         scenario.robot.enabled = False
     engine = make_engine(args)
-    if args.model and isinstance(station.plate, PhysicsPlantParams):
+    physics = isinstance(station.plate, PhysicsPlantParams)
+    if args.fit_pulses is not None and not physics:
+        raise ValueError("--fit-pulses applies to --model --plant physics")
+    if args.model and physics:
+        if args.out is not None:
+            raise ValueError("--out with --model writes the limit-surface "
+                             "plate's Table I; --plant physics prints its "
+                             "table only")
         return _physics_model(scenario, args, engine, plate_ids)
     if args.model:
+        if plate_ids is not None:
+            raise ValueError("--plates: Table I of the limit-surface plate "
+                             "draws its pulses on all six plates")
         pulses = args.trials or bench.PAPER_TABLE_I["pulses"]
         result = bench.model_bench(scenario, pulses=pulses, seed=args.seed,
-                                   engine=engine, progress=not args.json)
+                                   engine=engine, progress=not args.json,
+                                   out_dir=args.out)
         if args.json:
             print(json.dumps(result))
         else:
@@ -178,6 +243,8 @@ def run(args) -> int:
             print(f"  paper (Table I, {paper['pulses']} pulses): RMSE "
                   f"position {paper['rmse_position_mm']} mm, orientation "
                   f"{paper['rmse_orientation_deg']} deg")
+            for name, path in result.get("files", {}).items():
+                print(f"wrote {name}: {path}")
         return 0
     recycle = bench.DEFAULT_RECYCLE if args.recycle is None else \
         args.recycle
@@ -194,7 +261,9 @@ def run(args) -> int:
             out_dir=args.out, resume=args.resume, plate_ids=plate_ids,
             planner_by_plate=(None if args.identify_goals_only
                               else identified),
-            goal_planners=identified)
+            goal_planners=identified, command=sim_command_prefix(args),
+            figure_trial=(parse_trial(args.trial) if args.trial
+                          else None))
     spent = result["cost"]
     if args.json:
         print(json.dumps({"table": result["table"],
@@ -279,7 +348,7 @@ def _physics_model(scenario, args, engine, plate_ids) -> int:
     model = scenario.planner.model
     result = physics_table_i(
         model, plate_ids=plate_ids, pulses=args.trials or 120,
-        fit_pulses=args.fit_pulses,
+        fit_pulses=args.fit_pulses or 40,
         duration=scenario.planner.pulse_duration, seed=args.seed,
         params=scenario.station.plate, engine=engine,
         progress=not args.json)

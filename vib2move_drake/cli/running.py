@@ -2,7 +2,8 @@
 run path (vib2move_drake.run.run_reconfiguration), the outputs and the exit
 status.
 
-Exit status: 0 goal reached (``RunResult.success``: every stage finished
+Exit status (``--dry-run``: 0 when its poses were all reached, else 1):
+0 goal reached (``RunResult.success``: every stage finished
 and the final pose within the planner's tolerances), 1 not reached (the
 planner failed, or finished outside the tolerances), 2 bad input (nothing
 moved), 3 the run was stopped by an error (a silent status channel, a
@@ -22,9 +23,12 @@ Pi without Drake.
 
 from __future__ import annotations
 
+import argparse
 import json
+import os
 import signal
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -35,8 +39,12 @@ from vib2move_drake.cli.parsing import (add_task_arguments, finite_float,
 EXIT_STOPPED = 3
 #: Exit status after Ctrl-C or SIGTERM.
 EXIT_INTERRUPTED = 130
-#: Where LCM stations write their log unless --log says otherwise.
+#: Where ``vib2move run`` writes its log unless --out-dir / --log say
+#: otherwise (``vib2move sim``: the current directory, as before).
 DEFAULT_OUT_DIR = "out"
+#: Pulse slots of ``--dry-run`` without a number (run.DRY_RUN_POSES; here
+#: too because this module is imported without Drake).
+DRY_RUN_POSES = 5
 
 
 class Terminated(KeyboardInterrupt):
@@ -80,8 +88,23 @@ class StopSignals:
         return False
 
 
-def add_run_arguments(parser, *, default_scenario: str | None):
-    """The options of a run: scenario, overlay, task, outputs."""
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is less than 1")
+    return value
+
+
+def add_run_arguments(parser, *, default_scenario: str | None,
+                      default_out_dir: str = DEFAULT_OUT_DIR):
+    """The options of a run: scenario, overlay, task, outputs.
+    ``default_out_dir``: where a bare --log name (and the default LCM log)
+    goes ("." for ``vib2move sim``, which writes nothing unasked)."""
     parser.add_argument(
         "--scenario", metavar="NAME|FILE.yaml", default=default_scenario,
         required=default_scenario is None,
@@ -111,9 +134,27 @@ def add_run_arguments(parser, *, default_scenario: str | None):
     parser.add_argument("--log", metavar="RUN.npz|RUN.lcmlog", default=None,
                         help="the run's log: .npz (every signal of a "
                              "simulated-station run) or .lcmlog (the LCM "
-                             "bus of a loopback or hardware run; default "
-                             "out/vib2move-run-<date>-<time>.lcmlog); "
+                             "bus of a loopback or hardware run, always "
+                             "written; default vib2move-run-<date>-<time>"
+                             ".lcmlog); a bare name goes into --out-dir, a "
+                             "path with a folder is used as given; "
                              "`vib2move replay` shows either")
+    parser.add_argument("--out-dir", metavar="DIR", default=default_out_dir,
+                        help="the folder of the run's log when --log is a "
+                             "bare name or not given (made if missing; "
+                             f"default {default_out_dir}" + (
+                                 "/" if default_out_dir != "." else
+                                 ": the current directory") + ")")
+    parser.add_argument(
+        "--dry-run", metavar="N", nargs="?", type=positive_int,
+        const=DRY_RUN_POSES, default=None,
+        help="vibration disabled at the source (the relay is never switched "
+             "on: every vibration command and heartbeat sent is OFF): the "
+             "arm goes through the plan's first N poses (pulse slots, "
+             f"default {DRY_RUN_POSES}) to check reachability and "
+             "clearances, then the run ends with 'dry run: N poses "
+             "reached, vibration never on' and exit 0 (1 if the planner "
+             "failed or a pose was unreachable before N)")
     parser.add_argument("--dump-scenario", action="store_true",
                         help="print the whole scenario (every field, as "
                              "YAML) and exit without running")
@@ -149,21 +190,57 @@ def check_output(option: str, path: str, suffix: str):
             pass
 
 
+def out_dir(path: str) -> Path:
+    """The output folder ``path`` (--out-dir), made if missing; ValueError
+    naming --out-dir if it is a file, cannot be made or cannot be
+    written (tried: a temporary file is opened and removed)."""
+    if not str(path).strip():
+        raise ValueError("--out-dir: an empty folder name")
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"--out-dir {path!r} is a file; give a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ValueError(f"--out-dir {path!r}: cannot be made "
+                         f"({error.strerror or error})") from None
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as error:
+        raise ValueError(f"--out-dir {path!r}: cannot be written "
+                         f"({error.strerror or error})") from None
+    return folder
+
+
+def _in_out_dir(args, name: str) -> str:
+    """``name`` if it names a folder, else ``name`` in --out-dir (made if
+    missing; "." stays the current directory)."""
+    if os.path.dirname(name) or not str(name).strip():
+        return name
+    where = getattr(args, "out_dir", DEFAULT_OUT_DIR)
+    if where is None or where == ".":
+        return name
+    return str(out_dir(where) / name)
+
+
+def _check_suffix(option: str, path: str, suffix: str):
+    if not str(path).strip():
+        raise ValueError(f"{option}: an empty file name")
+    if Path(path).suffix != suffix:
+        raise ValueError(f"{option} {path!r} must end in {suffix}")
+
+
 def _log_path(args, lcm_station: bool):
-    """The log file the run writes (checked), or None."""
+    """The log file the run writes (checked), or None: --log (a bare name
+    in --out-dir), else on LCM stations a dated .lcmlog in --out-dir."""
     if lcm_station:
         path = args.log
         if path is None:
-            try:
-                Path(DEFAULT_OUT_DIR).mkdir(exist_ok=True)
-            except OSError as error:
-                raise ValueError(
-                    f"--log not given and the default folder "
-                    f"{DEFAULT_OUT_DIR!r} cannot be made "
-                    f"({error.strerror or error}); give --log "
-                    f"RUN.lcmlog") from None
-            path = str(Path(DEFAULT_OUT_DIR) / time.strftime(
-                "vib2move-run-%Y%m%d-%H%M%S.lcmlog"))
+            path = time.strftime("vib2move-run-%Y%m%d-%H%M%S.lcmlog")
+        else:
+            _check_suffix("--log", path, ".lcmlog")
+        path = _in_out_dir(args, path)
         check_output("--log", path, ".lcmlog")
         return path
     if args.log is not None:
@@ -171,7 +248,10 @@ def _log_path(args, lcm_station: bool):
             raise ValueError(f"--log {args.log!r}: an .lcmlog records the "
                              f"LCM bus of a loopback or hardware run; the "
                              f"sim station has none (give a .npz)")
-        check_output("--log", args.log, ".npz")
+        _check_suffix("--log", args.log, ".npz")
+        path = _in_out_dir(args, args.log)
+        check_output("--log", path, ".npz")
+        return path
     return args.log
 
 
@@ -249,7 +329,7 @@ def _run_command(args, adjust, signals) -> int:
             scenario, log_path=log_path, meshcat=meshcat,
             html_path=args.html, realtime_rate=args.realtime_rate,
             progress=progress if kind != "sim" or slow else None,
-            stop_requested=signals.requested)
+            stop_requested=signals.requested, dry_run=args.dry_run)
     except KeyboardInterrupt as stop:
         what = "SIGTERM" if isinstance(stop, Terminated) else "Ctrl-C"
         _stopped(args, f"interrupted ({what})", log_path,
@@ -276,6 +356,8 @@ def _run_command(args, adjust, signals) -> int:
     else:
         print_outcome(result)
     report_files(args, log_path)
+    if result.dry_run is not None:
+        return 0 if result.dry_run["complete"] else 1
     return 0 if result.success else 1
 
 
@@ -284,7 +366,12 @@ def print_outcome(result):
     degrees) of the pose it is scored on, pulses and timing, stages, and
     on LCM stations what was rejected and whether the relay confirmed
     off."""
-    print(f"{'success' if result.success else 'FAILED'}: {result.reason}")
+    if result.dry_run is not None:
+        print(result.reason if result.dry_run["complete"]
+              else f"FAILED: {result.reason}")
+    else:
+        print(f"{'success' if result.success else 'FAILED'}: "
+              f"{result.reason}")
     if not result.success and result.all_stages_finished:
         print("all stages finished, but the goal is not within the "
               "planner's tolerances")

@@ -14,7 +14,9 @@ HELP = ("Run one reconfiguration in simulation: the stage planner and PI "
 
 
 def add_arguments(parser):
-    add_run_arguments(parser, default_scenario="sim")
+    # Nothing is written unasked: a bare --log name stays in the current
+    # directory unless --out-dir says otherwise (as before --out-dir).
+    add_run_arguments(parser, default_scenario="sim", default_out_dir=".")
     parser.add_argument("--ideal", action="store_true",
                         help="the simulated plate is exactly the planner's "
                              "model (camera noise stays)")

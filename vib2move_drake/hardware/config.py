@@ -65,6 +65,15 @@ class HardwareConfig:
     station names its bus, e.g. ``udpm://239.255.76.67:7667?ttl=1``.
     Timeouts are in station (context) time, which a hardware run advances
     at real-time rate 1.
+
+    Why our own struct and not Drake's ``IiwaDriver`` / ``SchunkWsgDriver``
+    / ``DrakeLcmParams``: Drake's driver configs describe the drivers of a
+    *simulated* MultibodyPlant (its hand model, PD gains, status period,
+    which bus by name), and its LCM bus config only a URL and a channel
+    suffix; this station needs the lab's channel names, a timeout per
+    status channel, the joint-step guard, the WSG grasp and the relay --
+    none of which those structs hold.  The URL is a plain ``lcm_url``
+    (what ``DrakeLcm`` takes) so a scenario names it in one line.
     """
     lcm_url: str = "memq://"
     iiwa_command_channel: str = "IIWA_COMMAND"
