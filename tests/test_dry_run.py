@@ -112,3 +112,9 @@ def test_sim_keeps_a_bare_log_name_in_the_current_directory_by_default(
     assert (tmp_path / "s.npz").is_file() and not (tmp_path / "out").exists()
     assert main(["sim", *goal, "--log", "t.npz", "--out-dir", "o"]) == 0
     assert (tmp_path / "o" / "t.npz").is_file()
+
+
+def test_the_cli_default_pose_count_is_the_run_default():
+    from vib2move_drake import run
+    from vib2move_drake.cli import running
+    assert running.DRY_RUN_POSES == run.DRY_RUN_POSES

@@ -69,7 +69,8 @@ class RunResult:
     mm; final_error_deg: |phi - phi_g|, degrees; both of ``scored_on``
     ("true pose" for simulated plates, "measured pose" on hardware).
     stages: the stages entered, each {"stage", "t_s", "pulses"} (time
-    entered, pulses used before).  vibration_off: the vibration command was
+    entered, pulses used before).  vibration_off: the vibration command that
+    went to the station (after the VibrationGate) was
     off at the end.  interrupted: why a stop request (SIGINT, SIGTERM)
     ended the run, else None.  rejected: {channel: {kind: count}} of the
     messages an LCM station did not use (hardware.lcm_systems.REJECT_KINDS;
@@ -138,7 +139,8 @@ class VibrationGate(LeafSystem):
 
     Input and output port ``vibration_command`` (1).  The numeric parameter
     (1: pass, 0: off) is what :meth:`switch_off` changes in a context, so
-    that a run ended by an error leaves the pads off.
+    that a run ended by an error leaves the pads off; a dry run switches
+    it off before the first step.
     """
 
     def __init__(self):
@@ -558,7 +560,7 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
         final_error_mm=error_mm, final_error_deg=error_deg,
         scored_on=scored_on, pulses=pulses,
         sim_time_s=float(context.get_time()), stages=stages,
-        vibration_off=not vibrating or stopped is not None,
+        vibration_off=not vibrating,
         final_finger_in_object=[float(v) for v in q_r],
         wall_time_s=time.perf_counter() - wall,
         log_path=str(log_path) if log_path is not None else None,
