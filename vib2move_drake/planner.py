@@ -621,6 +621,22 @@ def check_poses_on_plate(plate: PlateSpec, start, goal, pad: float):
     return start, goal
 
 
+def check_angles_in_range(needed, params):
+    """ValueError naming the first (what, angle) of ``needed`` whose
+    gripper angle (rad) lies outside [angle_min, angle_max] less
+    ``angle_margin`` at each end (degrees in the message)."""
+    low = params.angle_min + params.angle_margin
+    high = params.angle_max - params.angle_margin
+    for what, angle in needed:
+        if not low <= angle <= high:
+            raise ValueError(
+                f"{what} needs gripper angle {math.degrees(angle):.1f} deg, "
+                f"outside the angle range [{math.degrees(params.angle_min):.1f}"
+                f", {math.degrees(params.angle_max):.1f}] deg less its "
+                f"{math.degrees(params.angle_margin):.0f} deg margin, i.e. "
+                f"[{math.degrees(low):.1f}, {math.degrees(high):.1f}] deg")
+
+
 def check_goal(plate: PlateSpec, start, goal, params: PlannerParams):
     """Refuses a reconfiguration that cannot be done, before anything moves.
 
@@ -660,16 +676,7 @@ def check_goal(plate: PlateSpec, start, goal, params: PlannerParams):
     if lever >= needed_lever:
         needed.append(("stage 3 (orientation) at the goal",
                        hang_angle(goal, centre)))
-    low = params.angle_min + params.angle_margin
-    high = params.angle_max - params.angle_margin
-    for what, angle in needed:
-        if not low <= angle <= high:
-            raise ValueError(
-                f"{what} needs gripper angle {math.degrees(angle):.1f} deg, "
-                f"outside the angle range [{math.degrees(params.angle_min):.1f}"
-                f", {math.degrees(params.angle_max):.1f}] deg less its "
-                f"{math.degrees(params.angle_margin):.0f} deg margin, i.e. "
-                f"[{math.degrees(low):.1f}, {math.degrees(high):.1f}] deg")
+    check_angles_in_range(needed, params)
 
 
 # --- The mode machine --------------------------------------------------------

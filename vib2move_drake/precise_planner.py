@@ -42,7 +42,8 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from vib2move_drake import estimation, limit_surface, ports
 from vib2move_drake.planner import (STAGE, BasePlannerParams, PlannerParams,
                                     Stage, StagePlanner, _check_int,
-                                    aim_above, check_poses_on_plate,
+                                    aim_above, check_angles_in_range,
+                                    check_poses_on_plate,
                                     goal_target, hang_angle)
 from vib2move_drake.plates import PlateSpec
 from vib2move_drake.se2 import wrap_angle
@@ -595,16 +596,7 @@ def check_goal(plate: PlateSpec, start, goal, params: PrecisePlannerParams):
         needed.append(("stage 2 (goal point)", aim_above(
             np.array([0.0, 0.0, start[2]]), goal[:2], centre)))
         needed.append(("the finish at the goal", hang_angle(goal, centre)))
-    low = params.angle_min + params.angle_margin
-    high = params.angle_max - params.angle_margin
-    for what, angle in needed:
-        if not low <= angle <= high:
-            raise ValueError(
-                f"{what} needs gripper angle {math.degrees(angle):.1f} deg, "
-                f"outside the angle range [{math.degrees(params.angle_min):.1f}"
-                f", {math.degrees(params.angle_max):.1f}] deg less its "
-                f"{math.degrees(params.angle_margin):.0f} deg margin, i.e. "
-                f"[{math.degrees(low):.1f}, {math.degrees(high):.1f}] deg")
+    check_angles_in_range(needed, params)
 
 
 # --- The mode machine ---------------------------------------------------------
