@@ -9,6 +9,10 @@ The bench's setting: no iiwa in the simulated loop (``robot.enabled``
 false; the loopback's hardware station always drives the arm).  Run:
     python examples/benchmark_loopback.py [--seeds N] [--goal X,Y,DEG]
                                           [--start X,Y,DEG] [--robot]
+                                          [--arm-too]
+With ``--arm-too`` each seed also runs the simulated station with the iiwa
+(``robot.enabled`` true, as the loopback always has it) and the last line
+gives the loopback's CPU relative to that run as well.
 """
 
 import argparse
@@ -31,14 +35,17 @@ parser.add_argument("--start", type=pose_mm_deg, default=None,
 parser.add_argument("--object", type=int, default=1)
 parser.add_argument("--robot", action="store_true",
                     help="keep the iiwa in the simulated loop too")
+parser.add_argument("--arm-too", action="store_true",
+                    help="also time the simulated station with the iiwa")
 args = parser.parse_args()
 
 
-def episode(station, seed):
-    """(RunResult, CPU s) of one episode."""
+def episode(station, seed, robot=None):
+    """(RunResult, CPU s) of one episode (``robot``: robot.enabled, default
+    --robot)."""
     scenario = load_scenario(station)
     scenario.seed = seed
-    scenario.robot.enabled = args.robot
+    scenario.robot.enabled = args.robot if robot is None else robot
     scenario.task.object_id = args.object
     scenario.task.goal = list(args.goal)
     if args.start is not None:
@@ -50,6 +57,9 @@ def episode(station, seed):
 
 episode("sim", 0)
 episode("loopback", 0)       # (imports and first builds not counted)
+if args.arm_too:
+    episode("sim", 0, robot=True)
+arm_cpu = []
 print("seed | sim: mm, deg, met | loopback: mm, deg, met | final q_r apart: "
       "mm, deg | CPU s: sim, loopback, ratio | per simulated s: ratio")
 rows = []
@@ -61,6 +71,8 @@ for seed in range(args.first_seed, args.first_seed + args.seeds):
     apart_mm = math.hypot(*(a[:2] - b[:2])) * 1e3
     apart_deg = abs(math.degrees(a[2] - b[2]))
     per_s = (loop_cpu / loop.sim_time_s) / (sim_cpu / sim.sim_time_s)
+    if args.arm_too:
+        arm_cpu.append(episode("sim", seed, robot=True)[1])
     rows.append((sim.final_error_mm, sim.final_error_deg, loop.final_error_mm,
                  loop.final_error_deg, apart_mm, apart_deg, sim.success,
                  loop.success, sim_cpu, loop_cpu, per_s))
@@ -80,3 +92,7 @@ ratio = r[:, 9].sum() / r[:, 8].sum()
 print(f"CPU per episode: sim {r[:, 8].mean():.3f} s, loopback "
       f"{r[:, 9].mean():.3f} s, loopback/sim {ratio:.1f}x (per simulated "
       f"second {np.mean(r[:, 10]):.1f}x)")
+if arm_cpu:
+    arm = float(np.mean(arm_cpu))
+    print(f"CPU per episode of the sim with the iiwa: {arm:.3f} s, "
+          f"loopback/sim-with-iiwa {r[:, 9].sum() / sum(arm_cpu):.1f}x")

@@ -118,6 +118,12 @@ class PrecisePlannerParams(BasePlannerParams):
             pulses, or once the finger is ``guard_distance`` (m) farther
             from its aim than it has been: travelling on would run it
             away.
+        turn_search, turn_search_gain: stage 3's two-pulse turn search
+            (:func:`_turn_pulse`) and the model miss (m) it must save.
+        finish_small_tilt: the finish's turn candidates are at
+            ``turn_tilt`` and, if positive, at this smaller tilt too, rad.
+        finish_time_weight: the finish charges this much goal cost per
+            second the gripper needs to turn to a candidate's angle.
         stage_guard: a stage that has made this many pulses switches
             strategy (stage 1 hands over to stage 2, stage 2 goes direct,
             stage 3 settles for the success tolerance or fails).
@@ -165,6 +171,10 @@ class PrecisePlannerParams(BasePlannerParams):
     max_trim: float = 0.25
     guard_turn: float = math.radians(45.0)
     guard_distance: float = 0.006
+    turn_search: bool = True
+    finish_small_tilt: float = 0.0
+    finish_time_weight: float = 0.0
+    turn_search_gain: float = 0.0005
 
     def validate(self) -> "PrecisePlannerParams":
         super().validate()
@@ -460,7 +470,8 @@ def within(q, goal, position: float, angle: float) -> bool:
 
 
 def finish_pulse(q, goal, b: Belief, params: PrecisePlannerParams,
-                 plate: PlateSpec | None = None):
+                 plate: PlateSpec | None = None,
+                 theta_e: float | None = None):
     """The finishing control: the pulse (theta rad, duration s) whose model
     outcome, followed by the model's :func:`finish_rollout`, ends nearest
     the goal (:func:`goal_cost`), among approach pulses (the goal point
@@ -479,25 +490,35 @@ def finish_pulse(q, goal, b: Belief, params: PrecisePlannerParams,
         for k in range(1, longest + 1):
             candidates.append((aim + math.radians(offset), k * up))
     for sign in (1.0, -1.0):
-        theta = turn_angle(q, q[2] + sign * 0.1, b, params)
-        for k in range(1, 16):
-            candidates.append((theta, k * up))
+        for tilt in (params.turn_tilt, params.finish_small_tilt):
+            if tilt <= 0:
+                continue
+            theta = turn_angle(q, q[2] + sign * 0.1, b, params, tilt)
+            for k in range(1, 16):
+                candidates.append((theta, k * up))
     scored = []
     for theta, duration in candidates:
         after = roll(q, theta, duration, b, params)
         if not pad_ok(after, plate, params):
             continue
-        scored.append((goal_cost(finish_rollout(after, goal, b, params),
-                                 goal, params), duration, theta))
+        cost = goal_cost(finish_rollout(after, goal, b, params), goal,
+                         params)
+        swing = 0.0 if theta_e is None else abs(
+            clamp_angle(theta, params) - theta_e) / params.turn_rate
+        scored.append((cost, duration, theta,
+                       cost + params.finish_time_weight * swing))
     if not scored:
         return None, None, here, here
-    best_cost = min(c for c, _, _ in scored)
+    best_cost = min(item[0] for item in scored)
     if best_cost >= here:
         return None, None, here, here
-    # Of the nearly best, the longest pulse (fewer pulses, less time).
-    near = [item for item in scored if item[0] <= best_cost + 0.5]
-    _, duration, theta = max(near, key=lambda item: (item[1], -item[0]))
-    return clamp_angle(theta, params), duration, best_cost, here
+    # Of the nearly best (charged for the gripper's turn to the angle),
+    # the longest pulse (fewer pulses, less time).
+    best_charged = min(item[3] for item in scored)
+    near = [item for item in scored if item[3] <= best_charged + 0.5]
+    cost, duration, theta, _ = max(near, key=lambda item: (item[1],
+                                                           -item[3]))
+    return clamp_angle(theta, params), duration, cost, here
 
 
 def landing_pulse(q, target, b: Belief, params: PrecisePlannerParams,
@@ -766,8 +787,9 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
                                    plate)
             if within(q, goal, params.aim_position, params.aim_angle):
                 return _done(memory, t, q)
-            theta, duration, cost, here = finish_pulse(q, goal, b, params,
-                                                       plate)
+            theta, duration, cost, here = finish_pulse(
+                q, goal, b, params, plate,
+                theta_e if params.finish_time_weight > 0 else None)
             if theta is None or cost > 0.8 * here:
                 if within(q, goal, params.r_error, params.angle_tolerance):
                     return _done(memory, t, q)
@@ -790,14 +812,14 @@ def _done(memory, t, q):
                   last_q_r=tuple(q))
 
 
-def _turn_pulse(memory, t, q, goal, b, params, theta_e, plate=None):
-    """Stage 3's pulse: the tilt (of ``turn_tilt`` and smaller ones) whose
-    model turn ends nearest :func:`approach_aim`, as long as the model
-    needs to reach phi_g at it (at most ``max_turn_pulse``)."""
-    aim = approach_aim(goal, params, b)
+TURN_TILTS = tuple(math.radians(v) for v in (75, 67, 60, 52, 45, 37, 30))
+
+
+def _best_turn_end(q, goal, aim, b, params, plate):
+    """(miss, tilt): the tilt whose model turn from q (:func:`simulate_turn`)
+    ends nearest ``aim`` (m, plus 1 when the pad ends off the plate)."""
     best = None
-    for tilt in (params.turn_tilt, math.radians(60.0), math.radians(45.0),
-                 math.radians(30.0)):
+    for tilt in TURN_TILTS:
         if tilt > params.turn_tilt + 1e-9:
             continue
         end = simulate_turn(q, goal[2], b, params, tilt)
@@ -806,9 +828,48 @@ def _turn_pulse(memory, t, q, goal, b, params, theta_e, plate=None):
             miss += 1.0
         if best is None or miss < best[0] - 2e-4:
             best = (miss, tilt)
-    theta = turn_angle(q, goal[2], b, params, best[1])
+    return best
+
+
+def _turn_pulse(memory, t, q, goal, b, params, theta_e, plate=None):
+    """Stage 3's pulse: the tilt (of ``turn_tilt`` and smaller ones) whose
+    model turn ends nearest :func:`approach_aim`, as long as the model
+    needs to reach phi_g at it (at most ``max_turn_pulse``).  With
+    ``turn_search``, also two-pulse plans: a part of that pulse, or a
+    zero-torque outward pulse, then the best whole turn; one is taken when
+    its model miss is ``turn_search_gain`` (m) smaller: the turn's end
+    point then covers an area, not a curve, so it can end on C's ray."""
+    aim = approach_aim(goal, params, b)
+    miss, tilt = _best_turn_end(q, goal, aim, b, params, plate)
+    theta = turn_angle(q, goal[2], b, params, tilt)
     duration = turn_duration(q, theta, goal[2], b, params,
                              params.max_turn_pulse)
+    if params.turn_search:
+        best = (miss - params.turn_search_gain, theta, duration)
+        firsts = []
+        for tilt1 in TURN_TILTS:
+            if tilt1 > params.turn_tilt + 1e-9:
+                continue
+            theta1 = turn_angle(q, goal[2], b, params, tilt1)
+            full = turn_duration(q, theta1, goal[2], b, params,
+                                 params.max_turn_pulse)
+            for frac in (0.35, 0.7):
+                firsts.append((theta1, frac * full))
+        hang = _near(hang_angle(q, b.model.pressure_centre), 0.0)
+        for k in (3, 6, 10):
+            firsts.append((hang, k * params.update_period))
+        for theta1, d1 in firsts:
+            d1 = quantise(d1, params)
+            after = roll(q, theta1, d1, b, params)
+            if not pad_ok(after, plate, params):
+                continue
+            if abs(wrap_angle(goal[2] - after[2])) < 1e-3:
+                m2 = math.hypot(after[0] - aim[0], after[1] - aim[1])
+            else:
+                m2 = _best_turn_end(after, goal, aim, b, params, plate)[0]
+            if m2 < best[0]:
+                best = (m2, clamp_angle(theta1, params), d1)
+        _, theta, duration = best
     return _pulse(memory, t, _near(theta, theta_e), duration, params)
 
 

@@ -265,9 +265,9 @@ class LcmChannelReceiver(LeafSystem):
 
     def _poll(self, context, state):
         self._lcm.HandleSubscriptions(0)
-        old = self.memory(context)
+        old = context.get_abstract_state(self._memory).get_value()
         now = context.get_time()
-        memory = self._read(old, now)
+        memory = self._read(old, now) if self._inbox else old
         if self._timeout is not None and now - memory.arrival > \
                 self._timeout:
             raise StatusTimeoutError(
@@ -679,6 +679,12 @@ class GatedLcmPublisher(LeafSystem):
 def check_joint_step(q_command, q_measured, max_step: float):
     """ValueError if any |q_command - q_measured| > max_step (rad), or the
     command is not finite; returns q_command."""
+    if (isinstance(q_command, np.ndarray) and isinstance(
+            q_measured, np.ndarray) and q_command.shape == q_measured.shape):
+        # The quick check (NaN compares false): the message below if not.
+        if (np.abs(q_command - q_measured) <= max_step).all() and \
+                _finite(q_command.tolist()):
+            return q_command
     command = [float(v) for v in q_command]
     measured = [float(v) for v in q_measured]
     if len(command) != len(measured):

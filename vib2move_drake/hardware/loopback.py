@@ -98,7 +98,9 @@ class SimulatedArm(LeafSystem):
         if (q == command).all() and not context.get_discrete_state(
                 self._v).value().any():
             return EventStatus.DidNothing()     # holding still
-        q_new = follow_joints(q, command, self._max_step)
+        # follow_joints, inline (arrays already).
+        max_step = self._max_step
+        q_new = q + np.minimum(np.maximum(command - q, -max_step), max_step)
         discrete_state.get_mutable_vector(self._q).SetFromVector(q_new)
         discrete_state.get_mutable_vector(self._v).SetFromVector(
             (q_new - q) / self._period)
@@ -191,8 +193,9 @@ class SimulatedRelay(LeafSystem):
 
     def _step(self, memory: RelayMemory, now: float) -> RelayMemory:
         relay = memory.relay
-        batch = self._inbox[:]
-        self._inbox.clear()
+        batch = self._inbox[:] if self._inbox else ()
+        if batch:
+            self._inbox.clear()
         for data in batch:
             try:
                 command = messages.VibrationCommand.decode(data)
@@ -271,9 +274,12 @@ class DriverPublisher(LeafSystem):
         self.DeclareForcedPublishEvent(self._publish)
 
     def _periodic(self, context):
-        if context.get_time() == 0.0:
+        now = context.get_time()
+        if now == 0.0:
             return EventStatus.DidNothing()
-        return self._publish(context)
+        self._bus.Publish(self._channel, self._serializer.Serialize(
+            self._message.EvalAbstract(context)), now)
+        return EventStatus.Succeeded()
 
     def _publish(self, context):
         self._bus.Publish(self._channel, self._serializer.Serialize(

@@ -170,6 +170,12 @@ class ArmKinematics:
         for name, value in SNOPT_OPTIONS.items():
             self._options.SetOption(SnoptSolver.id(), name, value)
         self._context = self.plant.CreateDefaultContext()
+        # forward(): R_PW and p_WP as arrays, and the last few answers
+        # (the station's FK of the measured joints and the loopback arm's FK
+        # see the same joints one status apart).
+        self._R_PW = self.X_WP.rotation().matrix().T.tolist()
+        self._p_WP = self.X_WP.translation().tolist()
+        self._forward_cache = {}
 
     def _check_joints(self, name, q):
         bad = np.flatnonzero((q < self.q_lower) | (q > self.q_upper))
@@ -188,7 +194,25 @@ class ArmKinematics:
 
     def forward(self, q):
         """q_e = (x, y, theta) in P (m, m, rad) of joint positions q."""
-        return spatial_to_planar(self.contact_pose(q), self.X_WP)[0]
+        q = np.asarray(q, dtype=float)
+        key = q.tobytes()
+        cache = self._forward_cache
+        found = cache.get(key)
+        if found is None:
+            self.plant.SetPositions(self._context, q)
+            (r0, r1, r2, p0), (s0, s1, s2, p1), (t0, t1, t2, p2) = \
+                self.frame_E.CalcPoseInWorld(
+                    self._context).GetAsMatrix34().tolist()
+            (a0, a1, a2), (b0, b1, b2) = self._R_PW[:2]
+            d0, d1, d2 = p0 - self._p_WP[0], p1 - self._p_WP[1], \
+                p2 - self._p_WP[2]
+            found = (a0 * d0 + a1 * d1 + a2 * d2, b0 * d0 + b1 * d1 + b2 * d2,
+                     math.atan2(b0 * r0 + b1 * s0 + b2 * t0,
+                                a0 * r0 + a1 * s0 + a2 * t0))
+            if len(cache) >= 8:
+                cache.pop(next(iter(cache)))
+            cache[key] = found
+        return np.array(found)
 
     # Inverse kinematics -------------------------------------------------
     def solve_ik(self, q_e, q_seed, q_low=None, q_high=None) -> IkResult:

@@ -1,7 +1,7 @@
 """LeafSystems between the planar gripper pose q_e and the iiwa's joints."""
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from vib2move_drake.robot.config import RobotConfig
 from vib2move_drake.robot.kinematics import ArmKinematics
@@ -111,14 +111,15 @@ class PlanarPoseToJoints(LeafSystem):
         q_e = self._q_e.Eval(context)
         target = context.get_discrete_state(self._target).value()
         reached = context.get_discrete_state(self._reached).GetAtIndex(0)
-        if reached > 0.5 and np.array_equal(target, q_e):
-            return
+        if reached > 0.5 and (target == q_e).all():
+            return EventStatus.DidNothing()
         q_prev = context.get_discrete_state(self._q).value()
         q, ok = ik_step(self._kin, q_prev, q_e, self._max_step)
         discrete_state.get_mutable_vector(self._q).SetFromVector(q)
         discrete_state.get_mutable_vector(self._target).SetFromVector(q_e)
         discrete_state.get_mutable_vector(self._reached).SetAtIndex(
             0, 1.0 if ok else 0.0)
+        return EventStatus.Succeeded()
 
 
 class JointsToPlanarPose(LeafSystem):
