@@ -253,3 +253,46 @@ def test_stage_two_trim_explains_the_turn_the_model_did_not_predict():
                                              params)[2] - end[2])))
     after = abs(float(pp.wrap_angle(again[2] - end[2])))
     assert after < 0.3 * before
+
+
+def _model_turn(q, goal, params, b):
+    """The model's stage-3 turn, the planner's pulses in closed loop."""
+    memory = pp.PreciseMemory(stage=3, hold_xy=(0.0, 0.0))
+    theta_e = 0.0
+    for _ in range(20):
+        if abs(pp.wrap_angle(goal[2] - q[2])) < params.finish_angle:
+            break
+        memory = pp._turn_pulse(memory, 0.0, q, goal, b, params, theta_e)
+        theta_e = memory.target_angle
+        q = pp.roll(q, theta_e, memory.pulse_length, b, params)
+    return q
+
+
+def test_two_pulse_turn_search_ends_nearer_the_aim():
+    # One tilt for the whole turn reaches a curve of end points; a part
+    # pulse or an outward pulse first reaches an area around it.
+    on = pp.PrecisePlannerParams().validate()
+    off = dataclasses.replace(on, turn_search=False).validate()
+    b = pp.belief(on)
+    goal = (-0.01, 0.03, -0.7)
+    aim = pp.approach_aim(goal, on, b)
+    misses = []
+    for params in (off, on):
+        end = _model_turn((0.0, 0.012, 0.0), goal, params, b)
+        misses.append(math.hypot(end[0] - aim[0], end[1] - aim[1]))
+    assert misses[1] < misses[0] - 0.001
+
+
+def test_finish_charges_the_gripper_turn():
+    # With the gripper far from a turn's angle, the finish takes pulses
+    # whose angle is nearer the gripper's (less time turning).
+    params = pp.PrecisePlannerParams().validate()
+    free = dataclasses.replace(params, finish_time_weight=0.0).validate()
+    b = pp.belief(params)
+    goal = (0.0, 0.03, 0.0)
+    q = (0.0005, 0.0285, 0.02)
+    theta_e = 1.2
+    charged = pp.finish_pulse(q, goal, b, params, None, theta_e)[0]
+    uncharged = pp.finish_pulse(q, goal, b, free, None, theta_e)[0]
+    assert charged is not None and uncharged is not None
+    assert abs(charged - theta_e) <= abs(uncharged - theta_e) + 1e-9

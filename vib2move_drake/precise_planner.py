@@ -135,7 +135,7 @@ class PrecisePlannerParams(BasePlannerParams):
     max_stage_pulses: int = 120
     aim_position: float = 0.0008
     aim_angle: float = math.radians(0.3)
-    frames: int = 3
+    frames: int = 2
     zigzag_tilt: float = math.radians(10.0)
     centre_radius: float = 0.004
     near_centre: float = 0.0025
@@ -168,13 +168,13 @@ class PrecisePlannerParams(BasePlannerParams):
     stage_guard: int = 40
     travel_mpc: bool = False
     trim_gain: float = 0.5
-    max_trim: float = 0.25
+    max_trim: float = 0.1
     guard_turn: float = math.radians(45.0)
     guard_distance: float = 0.006
     turn_search: bool = True
-    finish_small_tilt: float = 0.0
-    finish_time_weight: float = 0.0
-    turn_search_gain: float = 0.0005
+    finish_small_tilt: float = 0.4
+    finish_time_weight: float = 1.0
+    turn_search_gain: float = 0.0002
 
     def validate(self) -> "PrecisePlannerParams":
         super().validate()
