@@ -985,7 +985,90 @@ def _describe_error(stage, q_r, goal):
     return f"{value*1e3:.1f} mm"
 
 
-class StagePlanner(LeafSystem):
+class PlannerSystem(LeafSystem):
+    """What every planner system shares: the station-side input ports
+    (gripper_pose_measured, object_pose_measured, object_pose_age,
+    vibration_state), one abstract memory (``initial_memory``: a frozen
+    dataclass with ``stage``, ``phase``, ``hold_xy``, ``target_angle``), the
+    outputs the controller exports (gripper_pose_command, vibration_command,
+    stage), and the initialization and periodic unrestricted updates, which
+    end the simulation (``EventStatus.ReachedTermination``) once the memory
+    is DONE or FAILED.  A planner gives ``_start(memory, t, q_e)`` and
+    ``_step(context, memory)``; it may add ports after ``__init__``.
+    """
+
+    def __init__(self, plate: PlateSpec, goal, params, initial_memory):
+        super().__init__()
+        self._plate = plate
+        self._goal = tuple(float(v) for v in goal)
+        self._params = params.validate()
+        self._q_e = self.DeclareVectorInputPort(ports.GRIPPER_POSE_MEASURED, 3)
+        self._q_o = self.DeclareVectorInputPort(ports.OBJECT_POSE_MEASURED, 3)
+        self._age = self.DeclareVectorInputPort(ports.OBJECT_POSE_AGE, 1)
+        self._vibrating = self.DeclareVectorInputPort(
+            ports.VIBRATION_STATE, 1)
+        self._memory = self.DeclareAbstractState(
+            AbstractValue.Make(initial_memory))
+        state = {self.abstract_state_ticket(self._memory)}
+        self.DeclareVectorOutputPort(
+            ports.GRIPPER_POSE_COMMAND, 3, self._calc_pose,
+            prerequisites_of_calc=state)
+        self.DeclareVectorOutputPort(
+            ports.VIBRATION_COMMAND, 1, self._calc_vibration,
+            prerequisites_of_calc=state)
+        self.DeclareVectorOutputPort(STAGE, 1, self._calc_stage,
+                                     prerequisites_of_calc=state)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(
+            self._params.update_period, 0.0, self._update)
+
+    @property
+    def params(self):
+        return self._params
+
+    @property
+    def goal(self) -> tuple:
+        """The goal relative pose q_g (m, m, rad)."""
+        return self._goal
+
+    def memory(self, context):
+        """The planner's memory in this system's ``context``."""
+        return context.get_abstract_state(self._memory).get_value()
+
+    def _initialize(self, context, state):
+        state.get_mutable_abstract_state(self._memory).set_value(
+            self._start(self.memory(context), context.get_time(),
+                        self._q_e.Eval(context)))
+        return EventStatus.Succeeded()
+
+    def _update(self, context, state):
+        memory = self.memory(context)
+        new = self._step(context, memory)
+        if new is not memory:
+            state.get_mutable_abstract_state(self._memory).set_value(new)
+        if new.stage >= Stage.DONE:
+            return EventStatus.ReachedTermination(self, outcome_message(new))
+        return EventStatus.Succeeded()
+
+    def _calc_pose(self, context, output: BasicVector):
+        memory = self.memory(context)
+        if not memory.hold_xy:          # before initialization
+            output.SetFromVector([0.0, 0.0, 0.0])
+            return
+        output.SetFromVector([memory.hold_xy[0], memory.hold_xy[1],
+                              memory.target_angle])
+
+    def _calc_vibration(self, context, output: BasicVector):
+        memory = self.memory(context)
+        output.SetAtIndex(0, 1.0 if memory.phase == Phase.PULSE
+                          and memory.stage < Stage.DONE else 0.0)
+
+    def _calc_stage(self, context, output: BasicVector):
+        output.SetAtIndex(0, float(self.memory(context).stage))
+
+
+
+class StagePlanner(PlannerSystem):
     """The three-stage planner: stage machine and the primitives' timing.
 
     Input ports (station outputs, by the names of vib2move_drake.ports):
@@ -1017,28 +1100,10 @@ class StagePlanner(LeafSystem):
 
     def __init__(self, plate: PlateSpec, goal, params: PlannerParams
                  | None = None):
-        super().__init__()
-        self._plate = plate
-        self._goal = tuple(float(v) for v in goal)
-        self._params = (PlannerParams() if params is None
-                        else params).validate()
-        self._q_e = self.DeclareVectorInputPort(ports.GRIPPER_POSE_MEASURED, 3)
-        self._q_o = self.DeclareVectorInputPort(ports.OBJECT_POSE_MEASURED, 3)
-        self._age = self.DeclareVectorInputPort(ports.OBJECT_POSE_AGE, 1)
-        self._vibrating = self.DeclareVectorInputPort(
-            ports.VIBRATION_STATE, 1)
+        super().__init__(plate, goal, (PlannerParams() if params is None
+                                       else params), PlannerMemory())
         self._angle = self.DeclareVectorInputPort(ANGLE_COMMAND, 1)
-        self._memory = self.DeclareAbstractState(
-            AbstractValue.Make(PlannerMemory()))
         state = {self.abstract_state_ticket(self._memory)}
-        self.DeclareVectorOutputPort(
-            ports.GRIPPER_POSE_COMMAND, 3, self._calc_pose,
-            prerequisites_of_calc=state)
-        self.DeclareVectorOutputPort(
-            ports.VIBRATION_COMMAND, 1, self._calc_vibration,
-            prerequisites_of_calc=state)
-        self.DeclareVectorOutputPort(STAGE, 1, self._calc_stage,
-                                     prerequisites_of_calc=state)
         self.DeclareVectorOutputPort(PI_ERROR, 1, self._calc_error,
                                      prerequisites_of_calc=state)
         self.DeclareVectorOutputPort(PI_FEEDFORWARD, 1, self._calc_ff,
@@ -1047,57 +1112,16 @@ class StagePlanner(LeafSystem):
                                      prerequisites_of_calc=state)
         self.DeclareVectorOutputPort(PI_GAIN, 1, self._calc_gain,
                                      prerequisites_of_calc=state)
-        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
-        self.DeclarePeriodicUnrestrictedUpdateEvent(
-            self._params.update_period, 0.0, self._update)
 
-    @property
-    def params(self) -> PlannerParams:
-        return self._params
+    def _start(self, memory, t, q_e):
+        return start_memory(memory, t, q_e)
 
-    @property
-    def goal(self) -> tuple:
-        """The goal relative pose q_g (m, m, rad)."""
-        return self._goal
-
-    def memory(self, context) -> PlannerMemory:
-        """The PlannerMemory in this system's ``context``."""
-        return context.get_abstract_state(self._memory).get_value()
-
-    def _initialize(self, context, state):
-        state.get_mutable_abstract_state(self._memory).set_value(
-            start_memory(self.memory(context), context.get_time(),
-                         self._q_e.Eval(context)))
-        return EventStatus.Succeeded()
-
-    def _update(self, context, state):
-        memory = self.memory(context)
-        new = planner_step(
+    def _step(self, context, memory):
+        return planner_step(
             memory, context.get_time(), self._q_e.Eval(context),
             self._q_o.Eval(context), float(self._age.Eval(context)[0]),
             float(self._angle.Eval(context)[0]), self._plate, self._goal,
             self._params, self._vibrating.Eval(context)[0] > 0.5)
-        if new is not memory:
-            state.get_mutable_abstract_state(self._memory).set_value(new)
-        if new.stage >= Stage.DONE:
-            return EventStatus.ReachedTermination(self, outcome_message(new))
-        return EventStatus.Succeeded()
-
-    def _calc_pose(self, context, output: BasicVector):
-        memory = self.memory(context)
-        if not memory.hold_xy:          # before initialization
-            output.SetFromVector([0.0, 0.0, 0.0])
-            return
-        output.SetFromVector([memory.hold_xy[0], memory.hold_xy[1],
-                              memory.target_angle])
-
-    def _calc_vibration(self, context, output: BasicVector):
-        memory = self.memory(context)
-        output.SetAtIndex(0, 1.0 if memory.phase == Phase.PULSE
-                          and memory.stage < Stage.DONE else 0.0)
-
-    def _calc_stage(self, context, output: BasicVector):
-        output.SetAtIndex(0, float(self.memory(context).stage))
 
     def _calc_error(self, context, output: BasicVector):
         output.SetAtIndex(0, self.memory(context).error)

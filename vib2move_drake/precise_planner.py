@@ -36,15 +36,13 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from vib2move_drake import estimation, limit_surface, ports
-from vib2move_drake.planner import (STAGE, BasePlannerParams, PlannerParams,
-                                    Stage, StagePlanner, _check_int,
+from vib2move_drake import estimation, limit_surface
+from vib2move_drake.planner import (BasePlannerParams, PlannerParams,
+                                    PlannerSystem, Stage, _check_int,
                                     aim_above, check_angles_in_range,
-                                    check_poses_on_plate,
-                                    goal_target, hang_angle)
+                                    check_poses_on_plate, goal_target,
+                                    hang_angle)
 from vib2move_drake.plates import PlateSpec
 from vib2move_drake.se2 import wrap_angle
 from vib2move_drake.validation import check_range
@@ -1028,7 +1026,7 @@ def outcome_message(memory) -> str:
     return ""
 
 
-class PrecisePlanner(LeafSystem):
+class PrecisePlanner(PlannerSystem):
     """The precise planner as a Drake system.
 
     Input ports (station outputs): gripper_pose_measured (3),
@@ -1043,56 +1041,15 @@ class PrecisePlanner(LeafSystem):
 
     def __init__(self, plate: PlateSpec, goal,
                  params: PrecisePlannerParams | None = None):
-        super().__init__()
-        self._plate = plate
-        self._goal = tuple(float(v) for v in goal)
-        self._params = (PrecisePlannerParams() if params is None
-                        else params).validate()
-        self._q_e = self.DeclareVectorInputPort(ports.GRIPPER_POSE_MEASURED, 3)
-        self._q_o = self.DeclareVectorInputPort(ports.OBJECT_POSE_MEASURED, 3)
-        self._age = self.DeclareVectorInputPort(ports.OBJECT_POSE_AGE, 1)
-        self._vibrating = self.DeclareVectorInputPort(
-            ports.VIBRATION_STATE, 1)
-        self._memory = self.DeclareAbstractState(
-            AbstractValue.Make(PreciseMemory()))
-        state = {self.abstract_state_ticket(self._memory)}
-        self.DeclareVectorOutputPort(
-            ports.GRIPPER_POSE_COMMAND, 3, self._calc_pose,
-            prerequisites_of_calc=state)
-        self.DeclareVectorOutputPort(
-            ports.VIBRATION_COMMAND, 1, self._calc_vibration,
-            prerequisites_of_calc=state)
-        self.DeclareVectorOutputPort(STAGE, 1, self._calc_stage,
-                                     prerequisites_of_calc=state)
-        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize)
-        self.DeclarePeriodicUnrestrictedUpdateEvent(
-            self._params.update_period, 0.0, self._update)
+        super().__init__(plate, goal, (PrecisePlannerParams() if params is
+                                       None else params), PreciseMemory())
 
-    # The same accessors and outputs as the paper's planner (the memories
-    # share the fields they read; Phase is a str enum, "pulse" == PULSE).
-    params = StagePlanner.params
-    goal = StagePlanner.goal
-    memory = StagePlanner.memory
+    def _start(self, memory, t, q_e):
+        return start_memory(memory, t, q_e)
 
-    def _initialize(self, context, state):
-        state.get_mutable_abstract_state(self._memory).set_value(
-            start_memory(self.memory(context), context.get_time(),
-                         self._q_e.Eval(context)))
-        return EventStatus.Succeeded()
-
-    def _update(self, context, state):
-        memory = self.memory(context)
-        new = precise_step(
+    def _step(self, context, memory):
+        return precise_step(
             memory, context.get_time(), self._q_e.Eval(context),
             self._q_o.Eval(context), float(self._age.Eval(context)[0]),
             self._plate, self._goal, self._params,
             self._vibrating.Eval(context)[0] > 0.5)
-        if new is not memory:
-            state.get_mutable_abstract_state(self._memory).set_value(new)
-        if new.stage >= Stage.DONE:
-            return EventStatus.ReachedTermination(self, outcome_message(new))
-        return EventStatus.Succeeded()
-
-    _calc_pose = StagePlanner._calc_pose
-    _calc_vibration = StagePlanner._calc_vibration
-    _calc_stage = StagePlanner._calc_stage
