@@ -2,7 +2,7 @@
 # WSG-50, vibration relay (Raspberry Pi) and AprilTag tracker, over LCM.
 # Every other setting keeps its default (vib2move_drake.hardware.config.
 # HardwareConfig: channel names, timeouts, grasp force, relay, camera);
-# see them all with `vib2move run --scenario hardware --dump-scenario`.
+# see them all with `vib2move run --scenario hardware --object 1 --goal 0,0,0 --dump-scenario`.
 #   vib2move run --scenario hardware --object N --goal X,Y,DEG
 # Bring-up order and safety: docs/hardware.md.  The relay program on the Pi
 # reads this file too (`vib2move relay`, default --scenario hardware): put

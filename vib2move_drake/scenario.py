@@ -11,7 +11,8 @@ default); choices of a kind of thing are tagged unions (``!Tag``):
         variation: {enabled: false}
 
 All values are SI (m, rad, s) except where a field name says otherwise.
-``vib2move run --scenario NAME --dump-scenario`` prints every field.
+``vib2move run --scenario NAME --object 1 --goal 0,0,0 --dump-scenario``
+prints every field.
 """
 
 # No `from __future__ import annotations`: yaml_load_typed reads these
