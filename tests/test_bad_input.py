@@ -158,6 +158,20 @@ CASES = [
     (["bench", "--trials", "0"], "--trials"),
     (["bench", "--scenario", "loopback"], "--scenario 'loopback'"),
     (["bench", "--scenario", "/nope.yaml"], "/nope.yaml"),
+    (["bench", "--planners", "fast"], "--planners: planner 'fast' is "
+     "unknown; accepted planner names are paper, precise"),
+    (["bench", "--planners", ""], "--planners = '' names no planner; "
+     "accepted planner names are paper, precise"),
+    (["bench", "--planners", "paper,"], "--planners: planner '' is "
+     "unknown; accepted planner names are paper, precise"),
+    (["bench", "--planners", "precise,paper,precise"],
+     "--planners = 'precise,paper,precise' names planner 'precise' twice; "
+     "accepted planner names are paper, precise"),
+    (["bench", "--model", "--planners", "paper,precise"],
+     "--planners applies to Table II"),
+    (["bench", "--goals", "everywhere"], "--goals"),
+    (["bench", "--model", "--goals", "anywhere"], "--goals applies to "
+                                                  "Table II"),
     # replay
     (["replay", "/nope.npz"], "/nope.npz"),
     (["replay", "x.txt"], "x.txt"),

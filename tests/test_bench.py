@@ -3,6 +3,7 @@
 
 import contextlib
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -280,3 +281,116 @@ def test_bench_model_out_writes_the_table_i_csv_and_figure(tmp_path,
     assert (tmp_path / "table_i.png").read_bytes()[:4] == b"\x89PNG"
     assert json.loads((tmp_path / "table_i.json").read_text())[
         "pulses"] == 20
+
+
+def test_goals_anywhere_keep_the_pad_on_the_plate_and_angles_within_60_deg():
+    from vib2move_drake.controller import check_goal as check_either
+    scenario = load_scenario()
+    precise = bench.with_planner(scenario, "precise").planner
+    trials = bench.make_trials(scenario, 5, seed=3, goals="anywhere",
+                               also=[precise])
+    assert len(trials) == 30
+    pad = scenario.planner.model.pad_radius
+    far = 0
+    for t in trials:
+        plate = get_plate(t.plate_id)
+        start, goal = np.array(t.start), np.array(t.goal)
+        for q in (start, goal):
+            assert abs(q[0]) <= plate.width / 2 - pad
+            assert abs(q[1]) <= plate.height / 2 - pad
+        assert abs(start[2]) <= math.radians(60.0)
+        assert abs(goal[2] - start[2]) <= math.radians(60.0)
+        for params in (scenario.planner, precise):     # both accept it
+            check_either(plate, start, goal, params)
+        far += math.hypot(*(goal[:2] - start[:2])) > bench.GOAL_DISTANCE
+    assert far > 0      # not the paper's goals
+    # Deterministic per (seed, plate): the same alone or with the others.
+    again = bench.make_trials(scenario, 5, seed=3, plate_ids=[4],
+                              goals="anywhere", also=[precise])
+    assert [dataclasses.asdict(t) for t in again] == [
+        dataclasses.asdict(t) for t in trials if t.plate_id == 4]
+    other = bench.make_trials(scenario, 5, seed=4, goals="anywhere",
+                              also=[precise])
+    assert [t.goal for t in other] != [t.goal for t in trials]
+    from vib2move_drake.cli import bench as bench_command
+    assert bench_command.GOALS == tuple(bench.GOAL_SAMPLERS)
+    # The default goals are the paper's, as before.
+    assert [t.goal for t in bench.make_trials(scenario, 2, seed=3,
+                                              goals="bench")] == [
+        t.goal for t in bench.make_trials(scenario, 2, seed=3)]
+
+
+def test_planners_run_the_same_trials_side_by_side(tmp_path, capsys):
+    argv = ["bench", "--planners", "paper,precise", "--plates", "1",
+            "--trials", "1", "--workers", "0", "--out", str(tmp_path)]
+    assert main([*argv, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [r["planner"] for r in out["summary"]] == ["paper", "precise"]
+    assert out["paper"] == bench.PAPER_TABLE_II
+    data = {name: json.loads((tmp_path / name / "trials.json").read_text())
+            for name in ("paper", "precise")}
+    inputs = ("plate", "trial", "seed", "start_x_mm", "start_y_mm",
+              "start_phi_deg", "goal_x_mm", "goal_y_mm", "goal_phi_deg",
+              "discarded_goals")
+    (paper,), (precise,) = (data[n]["trials"] for n in ("paper", "precise"))
+    assert {k: paper[k] for k in inputs} == {k: precise[k] for k in inputs}
+    assert (paper["planner"], precise["planner"]) == ("paper", "precise")
+    # The goal suits both planners.
+    scenario = load_scenario()
+    start = [precise["start_x_mm"] / 1e3, precise["start_y_mm"] / 1e3,
+             math.radians(precise["start_phi_deg"])]
+    goal = [precise["goal_x_mm"] / 1e3, precise["goal_y_mm"] / 1e3,
+            math.radians(precise["goal_phi_deg"])]
+    (trial,) = bench.make_trials(scenario, 1, 0, [1], also=[
+        bench.with_planner(scenario, "precise").planner])
+    assert trial.start == pytest.approx(start) and trial.goal == \
+        pytest.approx(goal)
+    # The summary is each planner's Table II average.
+    with open(tmp_path / "planners.csv") as f:
+        csv_rows = list(csv.DictReader(f))
+    saved = json.loads((tmp_path / "planners.json").read_text())["summary"]
+    assert saved == out["summary"]
+    for row, csv_row in zip(out["summary"], csv_rows):
+        name = row["planner"]
+        average = out["planners"][name]["table"][-1]
+        assert average == data[name]["table"][-1]
+        for key in bench.SUMMARY_FIELDS:
+            assert row[key] == average[key] == float(csv_row[key])
+    assert precise["sim_time_s"] == out["summary"][1]["mean_sim_time_s"]
+    # The precise row's command reruns it (the scenario swapped planner).
+    rerun = io.StringIO()
+    with contextlib.redirect_stdout(rerun):
+        main(shlex.split(precise["command"])[1:] + ["--json"])
+    assert json.loads(rerun.getvalue())["final_error_mm"] == \
+        precise["final_error_mm"]
+    # --resume works per planner: nothing left to run; the text output.
+    assert main([*argv, "--resume"]) == 0
+    text = capsys.readouterr().out
+    assert text.count("0 trials run, 1 resumed") == 2
+    assert "== planner precise (!PrecisePlannerParams)" in text
+    assert "Planners side by side" in text
+    assert text.count("RMSE position 5.91 mm, orientation 1.21 deg") == 3
+    # Goals checked with another set of planners are another bench.
+    with pytest.raises(SystemExit):
+        main(["bench", "--planners", "paper", "--plates", "1", "--trials",
+              "1", "--workers", "0", "--out", str(tmp_path), "--resume"])
+    assert "another set of planners checking the goals" in \
+        capsys.readouterr().err
+
+
+def test_bench_goals_anywhere_runs_the_anywhere_trials(tmp_path):
+    scenario = load_scenario()
+    scenario.robot.enabled = False
+    result = bench.run_planners(scenario, ["paper"], trials=1, seed=2,
+                                plate_ids=[3], progress=False,
+                                goals="anywhere", out_dir=tmp_path)
+    (row,) = result["planners"]["paper"]["trials"]
+    (trial,) = bench.make_trials(scenario, 1, 2, [3], goals="anywhere")
+    assert (row["seed"], row["goal_x_mm"], row["planner"]) == (
+        trial.seed, trial.goal[0] * 1e3, "paper")
+    assert json.loads((tmp_path / "paper" / "bench_meta.json").read_text())[
+        "goals"] == "anywhere"
+    with pytest.raises(ValueError, match="another goal sampler"):
+        bench.run_bench(scenario, trials=1, seed=2, plate_ids=[3],
+                        progress=False, out_dir=tmp_path / "paper",
+                        resume=True)

@@ -9,6 +9,10 @@ in +-``START_ANGLE``; goals sampled as the paper did: within 50 mm and
 (:func:`vib2move_drake.controller.check_goal`: a gripper angle outside the
 range, the pad off the plate, no lever arm).  Every trial has its own seed
 (plate variation, step noise, camera noise) derived from the bench seed.
+Goals "anywhere" (:func:`sample_anywhere`): start and goal anywhere with
+the pad on the plate, within +-60 deg.  :func:`run_planners` runs Table II
+for each planner of PLANNERS on the same trials (the goals all accept) and
+summarises them side by side.
 
 Each trial is a pure function of the scenario's YAML text and its
 :class:`Trial` (:func:`trial_row`), so a worker on another machine with the
@@ -51,6 +55,7 @@ from vib2move_drake.planner import PlannerParams
 from vib2move_drake.plotting import (plot_error_distribution,
                                      plot_model_errors, plot_stage_path)
 from vib2move_drake.plates import PlateSpec, load_plates
+from vib2move_drake.precise_planner import PrecisePlannerParams
 from vib2move_drake.run import run_reconfiguration
 from vib2move_drake.scenario import load_scenario
 from vib2move_drake.se2 import wrap_angle
@@ -59,24 +64,50 @@ from vib2move_drake.sim_station import LimitSurfacePlate, sample_variation
 #: Goals lie within this distance (m) and angle (rad) of the start (paper).
 GOAL_DISTANCE = 0.05
 GOAL_ANGLE = math.radians(60.0)
-#: Start relative angles are uniform in +- this, rad.
+#: Start relative angles are uniform in +- this, rad (the paper's goals;
+#: goals anywhere: ANYWHERE_START_ANGLE).
 START_ANGLE = math.radians(30.0)
+ANYWHERE_START_ANGLE = math.radians(60.0)
 #: The paper's Table II average and Table I figures (mm, degrees).
 PAPER_TABLE_II = {"rmse_position_mm": 5.91, "rmse_orientation_deg": 1.21}
 PAPER_TABLE_I = {"rmse_position_mm": 1.849, "rmse_orientation_deg": 2.189,
                  "pulses": 1564}
 
 
+def _pad_box(plate: PlateSpec, params) -> tuple[float, float]:
+    """Half width and half height (m) of the box the pad's centre stays in
+    for the pad to be on ``plate``."""
+    pad = params.model.pad_radius
+    return plate.width / 2 - pad, plate.height / 2 - pad
+
+
+def _first_accepted(plate: PlateSpec, draw, planners, max_tries: int):
+    """(start, goal, discarded): the first pair ``draw()`` returns that every
+    planner params of ``planners`` accepts
+    (:func:`vib2move_drake.controller.check_goal`), and how many were
+    discarded."""
+    for discarded in range(max_tries):
+        start, goal = draw()
+        try:
+            for p in planners:
+                check_goal(plate, start, goal, p)
+        except ValueError:
+            continue
+        return start, goal, discarded
+    raise RuntimeError(f"no acceptable goal for plate {plate.id} in "
+                       f"{max_tries} samples")
+
+
 def sample_trial(plate: PlateSpec, rng: np.random.Generator,
                  params: PlannerParams, max_tries: int = 10000,
                  also=()):
     """A (start, goal, discarded) triple: relative poses q_r (m, m, rad) that
-    the planner accepts (and every PlannerParams of ``also``), and how many
-    sampled goals were discarded."""
-    pad = params.model.pad_radius
-    hx, hy = plate.width / 2 - pad, plate.height / 2 - pad
-    discarded = 0
-    for _ in range(max_tries):
+    the planner accepts (and every planner params of ``also``), and how many
+    sampled goals were discarded.  The paper's goals: within GOAL_DISTANCE
+    and GOAL_ANGLE of the start."""
+    hx, hy = _pad_box(plate, params)
+
+    def draw():
         start = np.array([rng.uniform(-hx, hx), rng.uniform(-hy, hy),
                           rng.uniform(-START_ANGLE, START_ANGLE)])
         radius = GOAL_DISTANCE * math.sqrt(rng.uniform())
@@ -84,15 +115,34 @@ def sample_trial(plate: PlateSpec, rng: np.random.Generator,
         goal = start + [radius * math.cos(bearing),
                         radius * math.sin(bearing),
                         rng.uniform(-GOAL_ANGLE, GOAL_ANGLE)]
-        try:
-            for p in (params, *also):
-                check_goal(plate, start, goal, p)
-        except ValueError:
-            discarded += 1
-            continue
-        return start, goal, discarded
-    raise RuntimeError(f"no acceptable goal for plate {plate.id} in "
-                       f"{max_tries} samples")
+        return start, goal
+
+    return _first_accepted(plate, draw, (params, *also), max_tries)
+
+
+def sample_anywhere(plate: PlateSpec, rng: np.random.Generator,
+                    params, max_tries: int = 10000, also=()):
+    """As :func:`sample_trial`, goals anywhere: the start anywhere with the
+    pad on the plate, its relative angle uniform in +-ANYWHERE_START_ANGLE;
+    the goal point anywhere with the pad on the plate, its angle within
+    +-GOAL_ANGLE of the start's (m, m, rad)."""
+    hx, hy = _pad_box(plate, params)
+
+    def draw():
+        start = np.array([rng.uniform(-hx, hx), rng.uniform(-hy, hy),
+                          rng.uniform(-ANYWHERE_START_ANGLE,
+                                      ANYWHERE_START_ANGLE)])
+        goal = np.array([rng.uniform(-hx, hx), rng.uniform(-hy, hy),
+                         start[2] + rng.uniform(-GOAL_ANGLE, GOAL_ANGLE)])
+        return start, goal
+
+    return _first_accepted(plate, draw, (params, *also), max_tries)
+
+
+#: make_trials' goal samplers: name -> (sampler, the words added to the
+#: rng's seed [seed, plate id] so that each sampler has its own stream).
+GOAL_SAMPLERS = {"bench": (sample_trial, ()),
+                 "anywhere": (sample_anywhere, (1,))}
 
 
 @dataclasses.dataclass
@@ -107,23 +157,30 @@ class Trial:
 
 
 def make_trials(scenario, trials: int, seed: int, plate_ids=None,
-                goal_planners: dict | None = None) -> list[Trial]:
-    """The bench's trials, reproducible from ``seed``; with
+                goal_planners: dict | None = None, also=(),
+                goals: str = "bench") -> list[Trial]:
+    """The bench's trials, reproducible from (``seed``, plate id), sampled
+    by the GOAL_SAMPLERS ``goals``; the goals are those the scenario's
+    planner accepts and every planner params of ``also`` too; with
     ``goal_planners`` ({plate_id: planner changes}, see
-    :func:`plate_scenarios`) the goals are those that the planner so
-    changed accepts too (so a bench with a changed planner and one without
-    run the same goals)."""
+    :func:`plate_scenarios`) also those planners so changed (so a bench with
+    a changed planner and one without run the same goals)."""
+    if goals not in GOAL_SAMPLERS:
+        raise ValueError(f"goals = {goals!r}; accepted are "
+                         f"{', '.join(GOAL_SAMPLERS)}")
+    sampler, stream = GOAL_SAMPLERS[goals]
     params = scenario.planner.validate()
     plates = load_plates()
     out = []
     for plate_id in plate_ids or sorted(plates):
-        rng = np.random.default_rng([seed, plate_id])
-        also = ()
+        rng = np.random.default_rng([seed, plate_id, *stream])
+        others = tuple(also)
         if goal_planners and goal_planners.get(plate_id):
-            also = (_changed_planner(scenario, goal_planners[plate_id]),)
+            others += tuple(_changed_planner(p, goal_planners[plate_id])
+                            for p in (params, *also))
         for i in range(trials):
-            start, goal, discarded = sample_trial(plates[plate_id], rng,
-                                                  params, also=also)
+            start, goal, discarded = sampler(plates[plate_id], rng, params,
+                                             also=others)
             out.append(Trial(plate_id, i, int(rng.integers(2 ** 31)),
                              start.tolist(), goal.tolist(), discarded))
     return out
@@ -388,6 +445,13 @@ def run_trial_task(text: str, trial: dict, record_path: bool = False,
 
 # --- Streaming the rows ---------------------------------------------------------
 
+#: bench_meta.json fields a resumed bench must share: field -> (what it
+#: names, its value in a bench written before the field existed).
+RESUME_FIELDS = {"scenario_sha1": ("scenario", None), "seed": ("seed", None),
+                 "goals": ("goal sampler", "bench"),
+                 "also_sha1": ("set of planners checking the goals", None)}
+
+
 class TrialLog:
     """The rows of a bench in ``out_dir``, appended as they finish:
     trials.jsonl (every field, one JSON row a line: what ``resume`` reads)
@@ -408,12 +472,12 @@ class TrialLog:
                 f"directory")
         if resume and meta_file.exists():
             old = json.loads(meta_file.read_text())
-            for key in ("scenario_sha1", "seed"):
-                if old.get(key) != meta.get(key):
+            for key, (what, before) in RESUME_FIELDS.items():
+                if old.get(key, before) != meta.get(key, before):
                     raise ValueError(
                         f"--resume: {str(self.dir)!r} holds a bench with "
-                        f"another {key.split('_')[0]} ({old.get(key)!r}, "
-                        f"now {meta.get(key)!r})")
+                        f"another {what} ({old.get(key, before)!r}, "
+                        f"now {meta.get(key, before)!r})")
         meta_file.write_text(json.dumps(meta, indent=1))
         # A line cut by an interruption is dropped: rewrite the good ones.
         with open(self.jsonl, "w") as f:
@@ -525,13 +589,15 @@ def plate_scenarios(scenario, planner_by_plate: dict | None, plate_ids
             texts[plate_id] = base
             continue
         s = copy.deepcopy(scenario)
-        s.planner = _changed_planner(scenario, changes)
+        s.planner = _changed_planner(scenario.planner, changes)
         texts[plate_id] = scenario_text(s)
     return texts
 
 
-def _changed_planner(scenario, changes: dict) -> PlannerParams:
-    planner = copy.deepcopy(scenario.planner)
+def _changed_planner(planner, changes: dict):
+    """A copy of the planner params ``planner`` with ``changes`` (see
+    :func:`plate_scenarios`)."""
+    planner = copy.deepcopy(planner)
     for key, value in changes.items():
         if key == "c":
             planner.model.c = float(value)
@@ -544,20 +610,22 @@ def run_trials(scenario, trials: list[Trial], *, engine: Engine | None =
                None, recycle: int = DEFAULT_RECYCLE, progress: bool = True,
                record_first: bool = False, on_row=None, initial: int = 0,
                planner_by_plate: dict | None = None,
-               record=()) -> list[dict]:
+               record=(), desc: str = "bench") -> list[dict]:
     """Runs ``trials`` of ``scenario`` on ``engine`` (default: a local
     cluster, one worker per CPU); rows in trial order.  ``on_row(row)`` is
     called as each finishes; ``record_first`` keeps the first trial's path
     (for Fig. 12), as do the (plate, trial) keys in ``record``;
     ``recycle``: see :func:`run_trial_task`;
-    ``planner_by_plate``: see :func:`plate_scenarios`."""
+    ``planner_by_plate``: see :func:`plate_scenarios`; ``desc`` names the
+    progress bar."""
     texts = plate_scenarios(scenario, planner_by_plate,
                             sorted({t.plate_id for t in trials}))
     jobs = [(texts[t.plate_id], dataclasses.asdict(t),
              (record_first and i == 0)
              or (t.plate_id, t.trial) in set(map(tuple, record)), recycle)
             for i, t in enumerate(trials)]
-    bar = _Progress(len(jobs) + initial, progress, initial=initial)
+    bar = _Progress(len(jobs) + initial, progress, desc=desc,
+                    initial=initial)
 
     def finished(i, row):
         bar.done((row["plate"], row["trial"]))
@@ -667,10 +735,13 @@ def format_table_ii(table: list[dict], ideal: bool) -> str:
             f"{100 * t['success_rate']:>6.0f}% "
             f"{100 * t['within_rate']:>9.0f}% {t['mean_pulses']:>6.1f} "
             f"{t['mean_sim_time_s']:>6.1f}")
-    lines.append(f"paper (Table II average): RMSE position "
-                 f"{PAPER_TABLE_II['rmse_position_mm']} mm, orientation "
-                 f"{PAPER_TABLE_II['rmse_orientation_deg']} deg")
+    lines.append(f"paper (Table II average): {_paper_figures()}")
     return "\n".join(lines)
+
+
+def _paper_figures() -> str:
+    return (f"RMSE position {PAPER_TABLE_II['rmse_position_mm']} mm, "
+            f"orientation {PAPER_TABLE_II['rmse_orientation_deg']} deg")
 
 
 def cost(rows: list[dict]) -> dict:
@@ -739,7 +810,8 @@ def run_bench(scenario, *, trials: int = 10, seed: int = 0,
               progress: bool = True, out_dir=None, resume: bool = False,
               plate_ids=None, planner_by_plate: dict | None = None,
               goal_planners: dict | None = None, command=None,
-              figure_trial=None) -> dict:
+              figure_trial=None, goals: str = "bench", also=(),
+              planner: str | None = None) -> dict:
     """Table II in simulation on ``engine`` (default: this process).
 
     With ``out_dir`` the rows stream to trials.jsonl / trials.csv there as
@@ -755,12 +827,15 @@ def run_bench(scenario, *, trials: int = 10, seed: int = 0,
     default :func:`command_prefix` of the scenario), used on plates whose
     planner ``planner_by_plate`` leaves alone.  ``figure_trial`` (plate,
     trial) is the trial of Fig. 12 (default the first); ValueError if it is
-    not in the bench.
+    not in the bench.  ``goals`` and ``also``: the sampler and the other
+    planners' params the goals must suit (:func:`make_trials`);
+    ``planner`` is the rows' ``planner`` column (none without it).
     Returns {"table", "trials", "files", "wall_time_s", "cost", "ran",
     "engine"}."""
     wall = time.perf_counter()
     plan = make_trials(scenario, trials, seed, plate_ids,
-                       goal_planners=goal_planners or planner_by_plate)
+                       goal_planners=goal_planners or planner_by_plate,
+                       also=also, goals=goals)
     texts = plate_scenarios(scenario, planner_by_plate,
                             sorted({t.plate_id for t in plan}))
     text = "".join(texts[p] for p in sorted(texts))
@@ -788,6 +863,7 @@ def run_bench(scenario, *, trials: int = 10, seed: int = 0,
             "scenario_sha1": hashlib.sha1(text.encode()).hexdigest(),
             "planner_by_plate": {str(k): v for k, v in
                                  (planner_by_plate or {}).items()},
+            "goals": goals, "also_sha1": _planners_sha1(also),
             "paper": PAPER_TABLE_II}
     log = None
     done = {}
@@ -799,8 +875,14 @@ def run_bench(scenario, *, trials: int = 10, seed: int = 0,
         raise ValueError("resume needs an output directory (--out)")
     todo = [t for t in plan if (t.plate_id, t.trial, t.seed) not in done]
 
-    def with_command(row):
+    def labelled(row):
         row["command"] = commands[(row["plate"], row["trial"])]
+        if planner is not None:
+            row["planner"] = planner
+        return row
+
+    def with_command(row):
+        labelled(row)
         if log:
             log.append(row)
 
@@ -811,13 +893,14 @@ def run_bench(scenario, *, trials: int = 10, seed: int = 0,
                          else (),
                          on_row=with_command,
                          initial=len(plan) - len(todo),
-                         planner_by_plate=planner_by_plate)
+                         planner_by_plate=planner_by_plate,
+                         desc=planner or "bench")
         described = engine.describe()
     by_key = dict(done)
     by_key.update({(r["plate"], r["trial"], r["seed"]): r for r in new})
     rows = [by_key[(t.plate_id, t.trial, t.seed)] for t in plan]
     for r in rows:
-        r["command"] = commands[(r["plate"], r["trial"])]
+        labelled(r)
     if out_dir is not None:
         # A resumed bench may hold the figure's trial without its path:
         # the trial is a pure function of its inputs, so it is run again.
@@ -841,6 +924,108 @@ def run_bench(scenario, *, trials: int = 10, seed: int = 0,
                        for r in rows],
             "files": files, "wall_time_s": wall, "cost": spent,
             "ran": len(todo), "engine": described}
+
+
+# --- Several planners on the same trials ------------------------------------
+
+#: The planners of :func:`run_planners` (`vib2move bench --planners`): name
+#: -> the scenario's ``planner:`` type.
+PLANNERS = {"paper": PlannerParams, "precise": PrecisePlannerParams}
+#: The Table II average fields of the planners' summary (mm, degrees,
+#: shares 0..1, pulses, simulated s).
+SUMMARY_FIELDS = ("rmse_position_mm", "rmse_orientation_deg", "within_rate",
+                  "success_rate", "mean_pulses", "mean_sim_time_s")
+
+
+def _planners_sha1(planners) -> str | None:
+    """The SHA-1 of the planner params ``planners`` (type and YAML), None
+    for none."""
+    if not planners:
+        return None
+    text = "".join(f"{type(p).__name__}\n{yaml_dump_typed(p)}"
+                   for p in planners)
+    return hashlib.sha1(text.encode()).hexdigest()
+
+
+def with_planner(scenario, name: str):
+    """A copy of ``scenario`` whose planner is the PLANNERS ``name``: the
+    scenario's own if it is of that type, else that type's defaults with the
+    scenario planner's ``slide_speed_estimate`` (m/s, fitted per plant)."""
+    kind = PLANNERS[name]
+    out = copy.deepcopy(scenario)
+    if type(out.planner) is not kind:
+        speed = out.planner.slide_speed_estimate
+        out.planner = kind()
+        out.planner.slide_speed_estimate = speed
+    out.planner.validate()
+    return out
+
+
+def run_planners(scenario, names, *, out_dir=None, command=None,
+                 **options) -> dict:
+    """Table II of each planner of ``names`` (PLANNERS keys, see
+    :func:`with_planner`) on the same trials (starts, goals, seeds): the
+    goals every one of them accepts.  ``options`` are :func:`run_bench`'s;
+    ``command`` is the rows' command prefix for the scenario's own planner
+    type (another type's rows carry the whole scenario).  With ``out_dir``
+    each planner's files go to out_dir/<name>/ (``resume`` there) and the
+    summary to planners.json and planners.csv.  Returns {"planners":
+    {name: run_bench result}, "summary": :func:`planners_summary`,
+    "files", "wall_time_s"}."""
+    wall = time.perf_counter()
+    scenarios = {name: with_planner(scenario, name) for name in names}
+    results = {}
+    for name in names:
+        own = type(scenarios[name].planner) is type(scenario.planner)
+        results[name] = run_bench(
+            scenarios[name], planner=name,
+            also=[scenarios[n].planner for n in names if n != name],
+            command=command if own else None,
+            out_dir=None if out_dir is None else Path(out_dir) / name,
+            **options)
+    summary = planners_summary(results)
+    files = {}
+    if out_dir is not None:
+        files = {"planners_json": str(Path(out_dir) / "planners.json"),
+                 "planners_csv": str(Path(out_dir) / "planners.csv")}
+        with open(files["planners_json"], "w") as f:
+            json.dump({"summary": summary, "paper": PAPER_TABLE_II,
+                       "goals": options.get("goals", "bench"),
+                       "files": {n: r["files"] for n, r in
+                                 results.items()}}, f, indent=1)
+        write_csv(files["planners_csv"], summary)
+    return {"planners": results, "summary": summary, "files": files,
+            "wall_time_s": time.perf_counter() - wall}
+
+
+def planners_summary(results: dict) -> list[dict]:
+    """A row per planner of ``results`` ({name: run_bench result}): its
+    name, its trials and its Table II average's SUMMARY_FIELDS."""
+    rows = []
+    for name, result in results.items():
+        average = result["table"][-1]
+        rows.append({"planner": name, "trials": average["trials"],
+                     **{k: average[k] for k in SUMMARY_FIELDS}})
+    return rows
+
+
+def format_planners(summary: list[dict]) -> str:
+    """The planners' summary side by side, and the paper's figures."""
+    lines = ["Planners side by side (Table II averages, the same trials):",
+             f"{'planner':<8} {'n':>3} {'RMSE pos mm':>11} "
+             f"{'RMSE ori deg':>12} {'<=3mm&1deg':>10} {'success':>7} "
+             f"{'pulses':>6} {'sim s':>6}"]
+    for r in summary:
+        lines.append(
+            f"{r['planner']:<8} {r['trials']:>3} "
+            f"{r['rmse_position_mm']:>11.2f} "
+            f"{r['rmse_orientation_deg']:>12.2f} "
+            f"{100 * r['within_rate']:>9.0f}% "
+            f"{100 * r['success_rate']:>6.0f}% {r['mean_pulses']:>6.1f} "
+            f"{r['mean_sim_time_s']:>6.1f}")
+    lines.append(f"the paper's planner on hardware (Table II average): "
+                 f"{_paper_figures()}")
+    return "\n".join(lines)
 
 
 # --- Table I: the model's single-pulse error --------------------------------
@@ -871,8 +1056,7 @@ def model_pulse_errors(text: str, seed: int, first: int, stop: int,
     for i in range(first, stop):
         rng = np.random.default_rng([seed, 1, i])
         plate = plates[ids[int(rng.integers(len(ids)))]]
-        pad = model.pad_radius
-        hx, hy = plate.width / 2 - pad, plate.height / 2 - pad
+        hx, hy = _pad_box(plate, params)
         q = np.array([rng.uniform(-hx, hx), rng.uniform(-hy, hy),
                       rng.uniform(-GOAL_ANGLE, GOAL_ANGLE)])
         theta = rng.uniform(params.angle_min, params.angle_max)

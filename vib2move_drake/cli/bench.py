@@ -15,6 +15,9 @@ HELP = ("The paper's experiment in simulation: Table II (reconfigurations "
         "on the six plates) or, with --model, Table I (single pulses).")
 
 
+#: --goals' values: bench.GOAL_SAMPLERS' names.
+GOALS = ("bench", "anywhere")
+
 #: Accepted ranges of the integer options: (low, high).
 RANGES = {"trials": (1, 100000), "seed": (0, 2 ** 31 - 1),
           "workers": (0, 1024), "recycle": (0, 100000),
@@ -97,6 +100,20 @@ def add_arguments(parser):
                         help="with --identify: keep the scenario's planner, "
                              "only sample the goals the identified one "
                              "accepts too (the 'before' of the same goals)")
+    parser.add_argument("--planners", default=None, metavar="NAME,...",
+                        help="Table II of each planner on the same trials "
+                             "(goals every one accepts), then a summary "
+                             "side by side: paper (!PlannerParams), precise "
+                             "(!PrecisePlannerParams); with --out, each in "
+                             "DIR/NAME/ and the summary in "
+                             "DIR/planners.json and planners.csv (default: "
+                             "the scenario's planner alone)")
+    parser.add_argument("--goals", choices=GOALS, default=None,
+                        help="bench (default): the paper's goals, within "
+                             "50 mm and 60 deg of a start within 30 deg; "
+                             "anywhere: start and goal anywhere with the "
+                             "pad on the plate, start within 60 deg, goal "
+                             "within 60 deg of it")
     parser.add_argument("--fit-pulses", type=int, default=None,
                         metavar="N",
                         help="--model --plant physics: pulses the slide "
@@ -134,12 +151,33 @@ def check_arguments(args):
                              args.identify_goals_only),
                             ("--trial", args.trial is not None),
                             ("--recycle", args.recycle is not None),
-                            ("--robot", args.robot)):
+                            ("--robot", args.robot),
+                            ("--planners", args.planners is not None),
+                            ("--goals", args.goals is not None)):
             if given:
                 raise ValueError(f"{name} applies to Table II (without "
                                  f"--model)")
     elif args.fit_pulses is not None:
         raise ValueError("--fit-pulses applies to --model --plant physics")
+
+
+def parse_planners(text: str, known) -> list[str]:
+    """--planners NAME,... as a list of the planner names ``known`` (each
+    once, at least one)."""
+    accepted = (f"accepted planner names are {', '.join(known)}, "
+                f"comma-separated, e.g. {','.join(known)}")
+    names = [name.strip() for name in text.split(",")]
+    if names == [""]:
+        raise ValueError(f"--planners = {text!r} names no planner; "
+                         f"{accepted}")
+    for name in names:
+        if name not in known:
+            raise ValueError(f"--planners: planner {name!r} is unknown; "
+                             f"{accepted}")
+        if names.count(name) > 1:
+            raise ValueError(f"--planners = {text!r} names planner "
+                             f"{name!r} twice; {accepted}")
+    return names
 
 
 def parse_trial(text: str) -> tuple[int, int]:
@@ -190,6 +228,8 @@ def run(args) -> int:
     from vib2move_drake.scenario import load_scenario
     from vib2move_drake.sim_station import LimitSurfacePlate
 
+    names = (None if args.planners is None
+             else parse_planners(args.planners, bench.PLANNERS))
     scenario = load_scenario(args.scenario, text=args.scenario_text)
     station = scenario.station
     if not hasattr(station, "plate") or scenario.station_kind != "sim":
@@ -255,24 +295,63 @@ def run(args) -> int:
                 raise ValueError("--identify fits the model to the physics "
                                  "plant: use it with --plant physics")
             identified = _identify(scenario, args, engine, plate_ids)
-        result = bench.run_bench(
-            scenario, trials=args.trials or 10, seed=args.seed,
+        options = dict(
+            trials=args.trials or 10, seed=args.seed,
             engine=engine, recycle=recycle, progress=not args.json,
             out_dir=args.out, resume=args.resume, plate_ids=plate_ids,
             planner_by_plate=(None if args.identify_goals_only
                               else identified),
             goal_planners=identified, command=sim_command_prefix(args),
             figure_trial=(parse_trial(args.trial) if args.trial
-                          else None))
-    spent = result["cost"]
+                          else None),
+            goals=args.goals or "bench")
+        if names is None:
+            result = bench.run_bench(scenario, **options)
+        else:
+            result = bench.run_planners(scenario, names, **options)
+    if names is not None:
+        return _print_planners(result, scenario, identified, args.json)
     if args.json:
-        print(json.dumps({"table": result["table"],
-                          "identified": identified,
-                          "wall_time_s": result["wall_time_s"],
-                          "engine": result["engine"], "cost": spent,
-                          "ran": result["ran"],
-                          "files": result["files"]}))
+        print(json.dumps(_json_result(result, identified)))
         return 0
+    _print_bench(result, scenario)
+    return 0
+
+
+def _json_result(result, identified) -> dict:
+    """The --json fields of one bench.run_bench result."""
+    return {"table": result["table"], "identified": identified,
+            "wall_time_s": result["wall_time_s"],
+            "engine": result["engine"], "cost": result["cost"],
+            "ran": result["ran"], "files": result["files"]}
+
+
+def _print_planners(result, scenario, identified, as_json: bool) -> int:
+    """Prints bench.run_planners' result: each planner's Table II, then the
+    summary side by side (or it all as JSON)."""
+    from vib2move_drake import bench
+    if as_json:
+        print(json.dumps({
+            "summary": result["summary"], "paper": bench.PAPER_TABLE_II,
+            "planners": {name: _json_result(r, identified)
+                         for name, r in result["planners"].items()},
+            "identified": identified, "wall_time_s": result["wall_time_s"],
+            "files": result["files"]}))
+        return 0
+    for name, r in result["planners"].items():
+        print(f"== planner {name} (!{bench.PLANNERS[name].__name__})")
+        _print_bench(r, scenario)
+    print(bench.format_planners(result["summary"]))
+    print(f"wall time {result['wall_time_s']:.1f} s")
+    for name, path in result["files"].items():
+        print(f"wrote {name}: {path}")
+    return 0
+
+
+def _print_bench(result, scenario):
+    """Prints one bench.run_bench result: Table II, time, cost, files."""
+    from vib2move_drake import bench
+    spent = result["cost"]
     print(bench.format_table_ii(result["table"], bench.is_ideal(scenario)))
     print(f"wall time {result['wall_time_s']:.1f} s on {result['engine']} "
           f"({result['ran']} trials run, "
@@ -285,7 +364,6 @@ def run(args) -> int:
           f"; largest trial process {spent['max_rss_mb']:.0f} MB")
     for name, path in result["files"].items():
         print(f"wrote {name}: {path}")
-    return 0
 
 
 def _plate_ids(args):
