@@ -1,6 +1,10 @@
-"""Both planners side by side: the paper's (Algorithm 1 + PI) and the
-precise one, on the bench's Table II trials or on goals anywhere on the
-plate, with the correlated camera error on.
+"""A tuning tool for the planners: each planner on the goals it accepts
+itself (the bench's Table II sampler or goals anywhere, ``bench.make_trials``),
+with the correlated camera error on, precise-planner fields set from the
+command line (``--set``), single trials (``--only``) and the bad runs'
+stages and final error along / across the goal's ray (``--verbose``).
+The comparison on the same trials for both is ``vib2move bench --planners
+paper,precise``.
 
     .venv/bin/python examples/benchmark_planners.py [--ideal] \
         [--goals bench|anywhere] [--trials 10] [--plates 1,2,3,4,5,6] \
@@ -16,48 +20,19 @@ refuses discarded (counted).
 """
 
 import argparse
-import copy
 import json
 import math
 
 import numpy as np
 
 from vib2move_drake import bench
-from vib2move_drake.controller import check_goal
 from vib2move_drake.physics import PhysicsPlantParams
 from vib2move_drake.planner import PlannerParams
-from vib2move_drake.plates import load_plates
 from vib2move_drake.precise_planner import PrecisePlannerParams
 from vib2move_drake.run import run_reconfiguration
 from vib2move_drake.scenario import dump_scenario, load_scenario
 
 PLANNERS = {"precise": PrecisePlannerParams, "paper": PlannerParams}
-
-
-def anywhere_trials(scenario, trials, seed, plate_ids):
-    params = scenario.planner.validate()
-    plates = load_plates()
-    out = []
-    for plate_id in plate_ids:
-        plate = plates[plate_id]
-        rng = np.random.default_rng([seed, plate_id, 7])
-        pad = params.model.pad_radius
-        hx, hy = plate.width / 2 - pad, plate.height / 2 - pad
-        for i in range(trials):
-            discarded = 0
-            while True:
-                start = np.array([rng.uniform(-hx, hx), rng.uniform(-hy, hy),
-                                  rng.uniform(-1.05, 1.05)])
-                goal = np.array([rng.uniform(-hx, hx), rng.uniform(-hy, hy),
-                                 start[2] + rng.uniform(-1.05, 1.05)])
-                try:
-                    check_goal(plate, start, goal, params)
-                    break
-                except ValueError:
-                    discarded += 1
-            out.append(bench.Trial(plate_id, i, int(rng.integers(2 ** 31)),
-                                   start.tolist(), goal.tolist(), discarded))
-    return out
 
 
 def _run(job):
@@ -164,12 +139,8 @@ def main():
             scenario.station.plate = PhysicsPlantParams()
         if args.ideal:
             scenario.station.plate.variation.enabled = False
-        if args.goals == "bench":
-            trials = bench.make_trials(scenario, args.trials, args.seed,
-                                       plate_ids)
-        else:
-            trials = anywhere_trials(scenario, args.trials, args.seed,
-                                     plate_ids)
+        trials = bench.make_trials(scenario, args.trials, args.seed,
+                                   plate_ids, goals=args.goals)
         if args.only:
             keep = {tuple(int(v) for v in item.split(":"))
                     for item in args.only.split(",")}
