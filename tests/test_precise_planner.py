@@ -55,6 +55,55 @@ def test_zero_torque_outward_pulse_slides_along_the_ray_without_turning():
     del goal
 
 
+def test_zero_torque_slide_on_an_anisotropic_plate_follows_its_flow_curve():
+    # Plate 5 (PLA): a2 = 0.8.  Re-aimed at zero torque every 1 mm, the
+    # pressure centre keeps its bearing in flow coordinates (the curve
+    # ray_point follows) while its true bearing bends by degrees.
+    params = pp.with_plate_anisotropy(pp.PrecisePlannerParams().validate(),
+                                      get_plate(5))
+    assert (params.model.a1, params.model.a2) == (1.0, 0.8)
+    b = pp.belief(params)
+    ia1, ia2 = params.model.a1 ** -2, params.model.a2 ** -2
+    q = (0.004, 0.004, 0.2)
+
+    def bearings(q):
+        cx, cy = pp.pressure_point(q, b)
+        return (math.atan2(cy, cx),
+                math.atan2(pp.flow(cy, ia2), pp.flow(cx, ia1)))
+
+    true0, flow0 = bearings(q)
+    for _ in range(25):
+        q = pp.roll(q, hang_angle(q, b.model.pressure_centre),
+                    0.001 / b.speed, b, params)
+    true1, flow1 = bearings(q)
+    # (Between re-aims the skewed slide puts the centre of mass a little
+    # off the vertical: well under a degree of turn in all.)
+    assert q[2] == pytest.approx(0.2, abs=math.radians(1.0))
+    assert math.hypot(*pp.pressure_point(q, b)) > 0.02
+    assert abs(math.degrees(true1 - true0)) > 5.0
+    assert abs(math.degrees(flow1 - flow0)) < 0.5
+    # On an isotropic plate the same slide is straight, and ray_point's
+    # lookahead lies on the straight ray through S's pressure point.
+    iso = pp.PrecisePlannerParams().validate()
+    bi = pp.belief(iso)
+    target = (0.01, 0.03)
+    point = pp.ray_point((0.0, 0.002, 0.2), target, bi, iso)
+    tx, ty = pp.pressure_point((target[0], target[1], 0.2), bi)
+    assert point[0] * ty - point[1] * tx == pytest.approx(0.0, abs=1e-12)
+
+
+def test_finish_observations_average_more_images():
+    params = pp.PrecisePlannerParams(frames=2, finish_frames=10).validate()
+    goal = (0.0, 0.03, 0.5)
+    memory = pp.PreciseMemory(stage=int(pp.Stage.ORIENTATION),
+                              last_q_r=(0.0, 0.027, 0.5 - 0.01))
+    assert pp.frames_needed(memory, goal, params) == 10
+    turning = dataclasses.replace(memory, last_q_r=(0.0, 0.02, 0.0))
+    assert pp.frames_needed(turning, goal, params) == 2
+    travelling = dataclasses.replace(memory, stage=int(pp.Stage.GOAL))
+    assert pp.frames_needed(travelling, goal, params) == 2
+
+
 def test_zigzag_pulses_identify_the_offset_and_rc():
     params = pp.PrecisePlannerParams().validate()
     truth_x = np.array([0.0015, 0.0, math.log(1.15), math.log(0.9), 0.0])
@@ -95,6 +144,15 @@ def test_refuses_what_it_cannot_do_and_names_the_condition():
     with pytest.raises(ValueError, match="stage 2 .goal point. needs"):
         check_goal(plate, (0.0, -0.03, 0.0), (0.0, -0.04, 0.0), params)
     check_goal(plate, (0.0, -0.04, 0.0), (0.01, 0.03, 0.3), params)
+    # A turn the range leaves too little tilt for: from no aim S does the
+    # nominal model's turn end near the goal (plate 6, a -54 deg turn).
+    with pytest.raises(ValueError, match=r"turn: the model's turn of 53\.8 "
+                                         r"deg .* \(plan_tolerance 2\.0 mm\)"):
+        check_goal(get_plate(6), (0.00908, -0.0144, math.radians(-12.6)),
+                   (0.00304, 0.01504, math.radians(-66.41)), params)
+    check_goal(get_plate(6), (0.00908, -0.0144, math.radians(-12.6)),
+               (0.00304, 0.01504, math.radians(-66.41)),
+               dataclasses.replace(params, plan_tolerance=0.0))
     # The paper's planner keeps its own check (no min_lever field there).
     check_goal(plate, (0.0, -0.04, 0.0), (0.01, 0.03, 0.3),
                PlannerParams().validate())

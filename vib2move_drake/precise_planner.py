@@ -58,7 +58,8 @@ class PrecisePlannerParams(BasePlannerParams):
     Attributes:
         aim_position, aim_angle: DONE when the averaged measurement is this
             close to the goal, m, rad.
-        frames: camera images averaged per observation.
+        frames: camera images averaged per observation ...
+        finish_frames: ... and in stage 3's finish (:func:`frames_needed`).
         zigzag_tilt: stage 1's alternating tilt about its aim, rad.
         centre_radius: stage 1 ends this close to the centre of mass, m.
         min_centre_pulses: ... after at least this many pulses, or at
@@ -122,6 +123,11 @@ class PrecisePlannerParams(BasePlannerParams):
             ``turn_tilt`` and, if positive, at this smaller tilt too, rad.
         finish_time_weight: the finish charges this much goal cost per
             second the gripper needs to turn to a candidate's angle.
+        plate_anisotropy: the model starts from the plate's catalogued
+            friction anisotropy (:func:`with_plate_anisotropy`); stage 2
+            then follows its zero-torque curves (:func:`ray_point`).
+        plan_tolerance: goals whose turn the nominal model's plan ends
+            farther than this from its aim are refused, m (0: none).
         stage_guard: a stage that has made this many pulses switches
             strategy (stage 1 hands over to stage 2, stage 2 goes direct,
             stage 3 settles for the success tolerance or fails).
@@ -134,9 +140,12 @@ class PrecisePlannerParams(BasePlannerParams):
     aim_position: float = 0.0008
     aim_angle: float = math.radians(0.3)
     frames: int = 2
+    finish_frames: int = 10
     zigzag_tilt: float = math.radians(10.0)
     centre_radius: float = 0.004
     near_centre: float = 0.0025
+    plate_anisotropy: bool = True
+    plan_tolerance: float = 0.002
     min_centre_pulses: int = 4
     turn_tilt: float = math.radians(75.0)
     approach_distance: float = 0.003
@@ -181,6 +190,8 @@ class PrecisePlannerParams(BasePlannerParams):
         check_range("aim_angle", self.aim_angle, 1e-5, self.angle_tolerance,
                     "rad")
         _check_int("frames", self.frames, 1, 30)
+        _check_int("finish_frames", self.finish_frames, 1, 60)
+        check_range("plan_tolerance", self.plan_tolerance, 0.0, 0.05, "m")
         check_range("zigzag_tilt", self.zigzag_tilt, 0.0, 0.5, "rad")
         check_range("centre_radius", self.centre_radius, 1e-4, 0.05, "m")
         _check_int("min_centre_pulses", self.min_centre_pulses, 0, 100)
@@ -373,12 +384,53 @@ def turn_start(phi: float, goal, b: Belief, params: PrecisePlannerParams,
     return sx, sy
 
 
+def ray_point(q, target, b: Belief, params: PrecisePlannerParams):
+    """Stage 2's lookahead point (x, y), m, for the finger pose q heading
+    for the finger position ``target``: on the ray from the centre of mass
+    through the pressure centre's point at ``target`` (:func:`pressure_point`
+    at q's angle), ``goal_lookahead`` beyond the pressure centre's
+    projection on it (:func:`~vib2move_drake.planner.goal_target`).  Put
+    above the pressure centre, it brings the pressure centre onto that ray
+    and slides it out along it with the centre of mass straight below: no
+    torque.  (Following the finger's ray instead leaves the pressure centre
+    beside it by its offset e from the finger, and the plate turns by
+    about 2 e / (r c)^2 per m of slide: 0.5 rad per 20 mm at e = 1 mm.)
+    On an anisotropic plate the zero-torque slide is not straight: the
+    "ray" is then the curve it follows through S's pressure point
+    (rays of :func:`flow`'s coordinates)."""
+    c = pressure_point(q, b)
+    t = pressure_point((target[0], target[1], q[2]), b)
+    # (The catalogued anisotropy, not the fit's: on an isotropic plate the
+    # fit's a2 wanders by 10-20 % and bending the path by it costs more
+    # than it gains.)
+    ia1, ia2 = params.model.a1 ** -2, params.model.a2 ** -2
+    if abs(ia1 - ia2) < 1e-9:
+        return goal_target(c, t, params)
+    # Anisotropic: at zero torque C slides at D r/|r|, D = diag(ia1, ia2)
+    # in the plate's axes, along the curves |x|^(1/ia1) ~ |y|^(1/ia2);
+    # these are rays of (flow(x, ia1), flow(y, ia2)), so follow S's there
+    # and push (through D^-1) towards the point it maps back to.
+    px, py = goal_target((flow(c[0], ia1), flow(c[1], ia2)),
+                         (flow(t[0], ia1), flow(t[1], ia2)), params)
+    px, py = flow(px, 1.0 / ia1), flow(py, 1.0 / ia2)
+    return c[0] + (px - c[0]) / ia1, c[1] + (py - c[1]) / ia2
+
+
+#: The length (m) that :func:`flow` keeps fixed.
+FLOW_LENGTH = 0.02
+
+
+def flow(v: float, exponent: float) -> float:
+    """sign(v) |v|^(1/exponent), scaled so FLOW_LENGTH maps to itself."""
+    return math.copysign(FLOW_LENGTH * (abs(v) / FLOW_LENGTH) ** (
+        1.0 / exponent), v)
+
+
 def travel_angle(q, target, b: Belief, params: PrecisePlannerParams
                  ) -> float:
     """Stage 2's gripper angle towards ``target`` (x, y): its
-    :func:`~vib2move_drake.planner.goal_target` point above the pressure
-    centre, rad."""
-    point = goal_target(q, target, params)
+    :func:`ray_point` above the pressure centre, rad."""
+    point = ray_point(q, target, b, params)
     return _near(aim_above(q, point, b.model.pressure_centre), 0.0)
 
 
@@ -558,7 +610,7 @@ def travel_pulse(q, target, b: Belief, params: PrecisePlannerParams,
     every angle: the model's rollout runs at the angle less the trim (what
     the model believes the commanded angle does).  Returns (theta,
     duration, cost)."""
-    point = goal_target(q, target, params)
+    point = ray_point(q, target, b, params)
     aim = _near(aim_above(q, point, b.model.pressure_centre), 0.0)
     dist = math.hypot(q[0] - target[0], q[1] - target[1])
     longest = min(params.travel_pulse, max(dist / b.speed,
@@ -587,6 +639,18 @@ def travel_pulse(q, target, b: Belief, params: PrecisePlannerParams,
     return best
 
 
+def with_plate_anisotropy(params: PrecisePlannerParams, plate: PlateSpec
+                          ) -> PrecisePlannerParams:
+    """``params`` whose model starts from ``plate``'s catalogued friction
+    anisotropy (a1, a2; models/plates.yaml) when ``plate_anisotropy`` is
+    set: the fit then refines a2 about it instead of about 1."""
+    if not params.plate_anisotropy:
+        return params
+    a1, a2 = (float(v) for v in plate.anisotropy)
+    return dataclasses.replace(params, model=dataclasses.replace(
+        params.model, a1=a1, a2=a2))
+
+
 # --- Goal check ---------------------------------------------------------------
 
 def check_goal(plate: PlateSpec, start, goal, params: PrecisePlannerParams):
@@ -595,7 +659,10 @@ def check_goal(plate: PlateSpec, start, goal, params: PrecisePlannerParams):
     plate at start or goal; stage 1's angle at the start, stage 2's from
     the centre, or the goal's hanging angle (its outward finish) outside
     the range less ``angle_margin``; a goal that needs a turn less than
-    ``min_lever`` from the centre of mass."""
+    ``min_lever`` from the centre of mass; a turn the nominal model's plan
+    (:func:`turn_start`, :func:`simulate_turn`) ends more than
+    ``plan_tolerance`` from its aim."""
+    params = with_plate_anisotropy(params, plate)
     start, goal = check_poses_on_plate(plate, start, goal,
                                        params.model.pad_radius)
     centre = params.model.pressure_centre
@@ -616,6 +683,22 @@ def check_goal(plate: PlateSpec, start, goal, params: PrecisePlannerParams):
             np.array([0.0, 0.0, start[2]]), goal[:2], centre)))
         needed.append(("the finish at the goal", hang_angle(goal, centre)))
     check_angles_in_range(needed, params)
+    if turn >= params.finish_angle and params.plan_tolerance > 0:
+        # The plan with the nominal model: stage 2's aim S and the turn
+        # from it.  Where the range leaves the turn little tilt, it slides
+        # far outwards, and from no S does it end near the goal.
+        b = belief(params)
+        aim = approach_aim(goal, params, b)
+        s = turn_start(start[2], goal, b, params, plate)
+        end = simulate_turn((s[0], s[1], start[2]), goal[2], b, params)
+        miss = math.hypot(end[0] - aim[0], end[1] - aim[1])
+        if miss > params.plan_tolerance:
+            raise ValueError(
+                f"turn: the model's turn of {math.degrees(turn):.1f} deg "
+                f"to goal point {goal[0]*1e3:.1f},{goal[1]*1e3:.1f} mm ends "
+                f"{miss*1e3:.1f} mm from where it must (plan_tolerance "
+                f"{params.plan_tolerance*1e3:.1f} mm): the gripper's range "
+                f"leaves it too little tilt")
 
 
 # --- The mode machine ---------------------------------------------------------
@@ -756,7 +839,7 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
                 continue
             reach = b.speed * params.pulse_duration
             if dist > 1.2 * reach and not params.travel_mpc:
-                point = goal_target(q, target, params)
+                point = ray_point(q, target, b, params)
                 theta = _near(aim_above(q, point, centre), theta_e)
                 return _pulse(memory, t, theta + memory.trim,
                               params.pulse_duration, params)
@@ -938,6 +1021,19 @@ def _observed(memory, t, q_e, plate, goal, params):
     return decide(memory, t, q, float(q_e[2]), plate, goal, params)
 
 
+def frames_needed(memory: PreciseMemory, goal,
+                  params: PrecisePlannerParams) -> int:
+    """Camera images to average for this observation: ``finish_frames``
+    once stage 3 has turned to within ``finish_angle`` of phi_g (the
+    finish's millimetre decisions; the plate is stuck, so N images cut the
+    white noise by sqrt(N)), else ``frames``."""
+    q = memory.last_q_r
+    if memory.stage == Stage.ORIENTATION and q and abs(float(wrap_angle(
+            goal[2] - q[2]))) < params.finish_angle:
+        return max(params.frames, params.finish_frames)
+    return params.frames
+
+
 def precise_step(memory: PreciseMemory, t: float, q_e, q_o, age: float,
                  plate: PlateSpec, goal, params: PrecisePlannerParams,
                  vibrating: bool = False) -> PreciseMemory:
@@ -978,7 +1074,7 @@ def precise_step(memory: PreciseMemory, t: float, q_e, q_o, age: float,
             q_e, q_o))
         memory = dataclasses.replace(memory, frames=memory.frames + (q_r,),
                                      last_capture=capture)
-        if len(memory.frames) < params.frames:
+        if len(memory.frames) < frames_needed(memory, goal, params):
             return memory
         return _observed(memory, t, q_e, plate, goal, params)
     if phase == "turn":
@@ -1041,8 +1137,9 @@ class PrecisePlanner(PlannerSystem):
 
     def __init__(self, plate: PlateSpec, goal,
                  params: PrecisePlannerParams | None = None):
-        super().__init__(plate, goal, (PrecisePlannerParams() if params is
-                                       None else params), PreciseMemory())
+        params = PrecisePlannerParams() if params is None else params
+        super().__init__(plate, goal, with_plate_anisotropy(params, plate),
+                         PreciseMemory())
 
     def _start(self, memory, t, q_e):
         return start_memory(memory, t, q_e)
