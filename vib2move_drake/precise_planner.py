@@ -129,7 +129,8 @@ class PrecisePlannerParams(BasePlannerParams):
         plan_tolerance: goals whose turn the nominal model's plan ends
             farther than this from its aim are refused, m (0: none).
         stage_guard: a stage that has made this many pulses switches
-            strategy (stage 1 hands over to stage 2, stage 2 goes direct,
+            strategy (stage 1, this many more than :func:`centre_pulses`,
+            hands over to stage 2, stage 2 goes direct,
             stage 3 settles for the success tolerance or fails).
     """
     r_error: float = 0.003
@@ -779,7 +780,8 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
             if (dist < params.centre_radius and (
                     memory.stage_pulses >= params.min_centre_pulses
                     or dist < params.near_centre)) or \
-                    memory.stage_pulses >= params.stage_guard:
+                    memory.stage_pulses >= params.stage_guard + \
+                    centre_pulses(memory, b, params):
                 # (The guard: a stage 1 that does not converge hands over;
                 # stage 2 plans from wherever the finger is.)
                 memory = _enter(memory, Stage.GOAL, t, target=())
@@ -883,6 +885,18 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
     return memory
 
 
+def centre_pulses(memory: PreciseMemory, b: Belief,
+                  params: PrecisePlannerParams) -> int:
+    """The pulses stage 1 needs at the least: its start's distance from
+    the centre of mass over a ``travel_pulse`` slide (stage 1's guard is
+    ``stage_guard`` more: a start far out is not "no progress")."""
+    if not memory.records:
+        return 0
+    start = memory.records[0].start
+    return int(math.hypot(start[0], start[1])
+               / (b.speed * params.travel_pulse))
+
+
 def _describe(q, goal):
     return (f"{math.hypot(q[0] - goal[0], q[1] - goal[1]) * 1e3:.2f} mm, "
             f"{math.degrees(abs(float(wrap_angle(q[2] - goal[2])))):.2f} deg")
@@ -951,6 +965,14 @@ def _turn_pulse(memory, t, q, goal, b, params, theta_e, plate=None):
             if m2 < best[0]:
                 best = (m2, clamp_angle(theta1, params), d1)
         _, theta, duration = best
+    if not pad_ok(roll(q, theta, duration, b, params), plate, params):
+        # At the range's end the turn has no tilt left and only slides
+        # out: stop with the plate held rather than lose it.
+        return _fail(memory, t, (
+            f"no turn keeps the pad on the plate: at "
+            f"{math.degrees(clamp_angle(theta, params)):.1f} deg the "
+            f"model's pulse ends with the pad over the edge, "
+            f"{_describe(q, goal)} from the goal"))
     return _pulse(memory, t, _near(theta, theta_e), duration, params)
 
 
