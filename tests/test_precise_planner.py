@@ -354,3 +354,34 @@ def test_finish_charges_the_gripper_turn():
     uncharged = pp.finish_pulse(q, goal, b, free, None, theta_e)[0]
     assert charged is not None and uncharged is not None
     assert abs(charged - theta_e) <= abs(uncharged - theta_e) + 1e-9
+
+
+def test_turn_that_would_take_the_pad_off_stops_the_run_instead():
+    # A state a run reached on plate 1 with the gripper at the range's
+    # end: the turn has no tilt left and only slides out.  Before, the
+    # planner made the pulse and lost the plate; now it stops, held.
+    params = pp.PrecisePlannerParams().validate()
+    b = pp.belief(params)
+    goal = (-0.02699, 0.00697, math.radians(20.78))
+    memory = pp.PreciseMemory(stage=int(pp.Stage.ORIENTATION))
+    stuck = pp._turn_pulse(memory, 1.0, (-0.0303, -0.046, math.radians(77.3)),
+                           goal, b, params, 0.0, get_plate(1))
+    assert stuck.stage == int(pp.Stage.FAILED)
+    assert stuck.reason.startswith(
+        "no turn keeps the pad on the plate: at -68.8 deg")
+    # Farther in, the same turn is still made (at the range's end).
+    going = pp._turn_pulse(memory, 1.0, (-0.0211, -0.0315, math.radians(76.8)),
+                           goal, b, params, 0.0, get_plate(1))
+    assert going.stage == int(pp.Stage.ORIENTATION)
+    assert going.target_angle == pytest.approx(params.angle_min)
+
+
+def test_stage_one_guard_allows_for_a_far_start():
+    params = pp.PrecisePlannerParams().validate()
+    b = pp.belief(params)
+    record = estimation.PulseRecord((0.03, -0.04, 0.0), 0.0, 0.1,
+                                    (0.03, -0.039, 0.0))
+    memory = pp.PreciseMemory(records=(record,))
+    # 50 mm at 2 mm per travel pulse: 25 pulses more than stage_guard.
+    assert pp.centre_pulses(memory, b, params) == 25
+    assert pp.centre_pulses(pp.PreciseMemory(), b, params) == 0
