@@ -385,3 +385,15 @@ def test_stage_one_guard_allows_for_a_far_start():
     # 50 mm at 2 mm per travel pulse: 25 pulses more than stage_guard.
     assert pp.centre_pulses(memory, b, params) == 25
     assert pp.centre_pulses(pp.PreciseMemory(), b, params) == 0
+
+
+def test_an_ideal_plate_is_not_the_catalogued_anisotropic_one():
+    from vib2move_drake.run import planner_for
+    scenario = load_scenario("sim")
+    scenario.planner = pp.PrecisePlannerParams()
+    assert planner_for(scenario).plate_anisotropy
+    scenario.station.plate.variation.enabled = False     # --ideal
+    assert not planner_for(scenario).plate_anisotropy
+    assert scenario.planner.plate_anisotropy              # not mutated
+    paper = load_scenario("sim")
+    assert planner_for(paper) is paper.planner

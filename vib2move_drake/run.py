@@ -44,7 +44,8 @@ from vib2move_drake.recording import Recording, add_view
 from vib2move_drake.robot.kinematics import UnreachablePoseError
 from vib2move_drake.robot.visualizer import export_html, start_recording
 from vib2move_drake.se2 import wrap_angle
-from vib2move_drake.sim_station import scenario_variation, true_pressure_centre
+from vib2move_drake.sim_station import (LimitSurfacePlate, scenario_variation,
+                                         true_pressure_centre)
 from vib2move_drake.station import Station, connect_by_port_name, make_station
 
 #: How AdvanceTo says the planner ended the run (its ReachedTermination).
@@ -213,6 +214,21 @@ class RunDiagram:
         return self.controller.GetOutputPort(STAGE)
 
 
+def planner_for(scenario):
+    """The scenario's planner config for this run: as given, except that a
+    simulated limit-surface plate without the plate's own anisotropy (an
+    ideal plate, variation off, or ``use_plate_anisotropy`` off) is not
+    the catalogued plate, so a planner that would start from the
+    catalogued anisotropy (``plate_anisotropy``) does not."""
+    planner = scenario.planner
+    plate = scenario.simulated_plate
+    if getattr(planner, "plate_anisotropy", False) and isinstance(
+            plate, LimitSurfacePlate) and not (
+            plate.variation.enabled and plate.variation.use_plate_anisotropy):
+        planner = dataclasses.replace(planner, plate_anisotropy=False)
+    return planner
+
+
 def build_run_diagram(scenario, *, variation=None, lcm=None,
                       path_period: float | None = None,
                       recording_period: float | None = None,
@@ -237,7 +253,7 @@ def build_run_diagram(scenario, *, variation=None, lcm=None,
     station = builder.AddSystem(make_station(scenario, variation=variation,
                                              lcm=lcm))
     controller = build_controller(plate, scenario.task.goal,
-                                  scenario.planner, scenario.controller)
+                                  planner_for(scenario), scenario.controller)
     gated, gate = _gated(controller)
     builder.AddSystem(gated)
     connected = tuple(connect_by_port_name(builder, station, gated))
@@ -419,7 +435,7 @@ def run_reconfiguration(scenario, *, variation=None, lcm=None,
         plate = get_plate(scenario.task.object_id)
         goal = np.asarray(scenario.task.goal, dtype=float)
         check_goal(plate, scenario.task.start, goal,
-                   scenario.planner.validate())
+                   planner_for(scenario).validate())
         live = meshcat is not None
         if html_path is not None and meshcat is None:
             meshcat = Meshcat()
