@@ -27,12 +27,8 @@ import numpy as np
 
 from vib2move_drake import bench
 from vib2move_drake.physics import PhysicsPlantParams
-from vib2move_drake.planner import PlannerParams
-from vib2move_drake.precise_planner import PrecisePlannerParams
 from vib2move_drake.run import run_reconfiguration
 from vib2move_drake.scenario import dump_scenario, load_scenario
-
-PLANNERS = {"precise": PrecisePlannerParams, "paper": PlannerParams}
 
 
 def _run(job):
@@ -121,11 +117,8 @@ def main():
     plate_ids = [int(v) for v in args.plates.split(",")]
     report = {}
     for name in args.planners.split(","):
-        scenario = load_scenario("sim_physics" if args.plant == "physics"
-                                 else "sim")
-        speed = scenario.planner.slide_speed_estimate
-        scenario.planner = PLANNERS[name]()
-        scenario.planner.slide_speed_estimate = speed
+        scenario = bench.with_planner(load_scenario(
+            "sim_physics" if args.plant == "physics" else "sim"), name)
         if name == "precise":
             for item in args.set:
                 field, value = item.split("=", 1)

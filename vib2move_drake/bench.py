@@ -56,7 +56,7 @@ from vib2move_drake.plotting import (plot_error_distribution,
                                      plot_model_errors, plot_stage_path)
 from vib2move_drake.plates import PlateSpec, load_plates
 from vib2move_drake.precise_planner import PrecisePlannerParams
-from vib2move_drake.run import run_reconfiguration
+from vib2move_drake.run import planner_for, run_reconfiguration
 from vib2move_drake.scenario import load_scenario
 from vib2move_drake.se2 import wrap_angle
 from vib2move_drake.sim_station import LimitSurfacePlate, sample_variation
@@ -169,12 +169,14 @@ def make_trials(scenario, trials: int, seed: int, plate_ids=None,
         raise ValueError(f"goals = {goals!r}; accepted are "
                          f"{', '.join(GOAL_SAMPLERS)}")
     sampler, stream = GOAL_SAMPLERS[goals]
-    params = scenario.planner.validate()
+    # (Each as the run will use it: run.planner_for.)
+    params = planner_for(scenario).validate()
+    also = tuple(planner_for(scenario, p) for p in also)
     plates = load_plates()
     out = []
     for plate_id in plate_ids or sorted(plates):
         rng = np.random.default_rng([seed, plate_id, *stream])
-        others = tuple(also)
+        others = also
         if goal_planners and goal_planners.get(plate_id):
             others += tuple(_changed_planner(p, goal_planners[plate_id])
                             for p in (params, *also))

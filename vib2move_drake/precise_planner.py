@@ -145,8 +145,6 @@ class PrecisePlannerParams(BasePlannerParams):
     zigzag_tilt: float = math.radians(10.0)
     centre_radius: float = 0.004
     near_centre: float = 0.0025
-    plate_anisotropy: bool = True
-    plan_tolerance: float = 0.002
     min_centre_pulses: int = 4
     turn_tilt: float = math.radians(75.0)
     approach_distance: float = 0.003
@@ -183,6 +181,8 @@ class PrecisePlannerParams(BasePlannerParams):
     finish_small_tilt: float = 0.4
     finish_time_weight: float = 1.0
     turn_search_gain: float = 0.0002
+    plate_anisotropy: bool = True
+    plan_tolerance: float = 0.002
 
     def validate(self) -> "PrecisePlannerParams":
         super().validate()

@@ -214,13 +214,14 @@ class RunDiagram:
         return self.controller.GetOutputPort(STAGE)
 
 
-def planner_for(scenario):
-    """The scenario's planner config for this run: as given, except that a
-    simulated limit-surface plate without the plate's own anisotropy (an
-    ideal plate, variation off, or ``use_plate_anisotropy`` off) is not
-    the catalogued plate, so a planner that would start from the
-    catalogued anisotropy (``plate_anisotropy``) does not."""
-    planner = scenario.planner
+def planner_for(scenario, planner=None):
+    """The planner config (default the scenario's) for a run of
+    ``scenario``: as given, except that a simulated limit-surface plate
+    without the plate's own anisotropy (an ideal plate, variation off, or
+    ``use_plate_anisotropy`` off) is not the catalogued plate, so a planner
+    that would start from the catalogued anisotropy (``plate_anisotropy``)
+    does not."""
+    planner = scenario.planner if planner is None else planner
     plate = scenario.simulated_plate
     if getattr(planner, "plate_anisotropy", False) and isinstance(
             plate, LimitSurfacePlate) and not (
