@@ -9,7 +9,7 @@ paper,precise``.
     .venv/bin/python examples/benchmark_planners.py [--ideal] \
         [--goals bench|anywhere] [--trials 10] [--plates 1,2,3,4,5,6] \
         [--planners precise,paper] [--plant limit_surface|physics] \
-        [--processes 2] [--json out.json] [--set FIELD=VALUE ...]
+        [--processes 2] [--json out.json (tables and rows)] [--set FIELD=VALUE ...]
 
 Prints per planner and plate: RMSE position (mm) and orientation (deg),
 the share of runs within 3 mm and 1 deg, the success rate, mean pulses and
@@ -171,7 +171,7 @@ def main():
                           r["final_q_mm_deg"])
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({k: v["table"] for k, v in report.items()}, f,
+            json.dump(report, f,
                       indent=1, default=str)
 
 

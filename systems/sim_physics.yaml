@@ -6,7 +6,10 @@
 #   vib2move sim --scenario sim_physics --goal 10,30,17     (~0.1x real time)
 # Every other setting keeps its default; PhysicsPlantParams' fields are
 # documented in vib2move_drake/physics/params.py.
-planner:
+# The paper's planner, not the default precise one: on this plant the
+# precise planner's fitted limit-surface model misses (docs/model.md, "The
+# precise planner"), and the paper's PI ends nearer the goal.
+planner: !PlannerParams
   # The speed fitted on the physics plant by `vib2move bench --model
   # --plant physics` (40 fit pulses of 0.1 s on the six plates, seed 0).
   slide_speed_estimate: 0.0168

@@ -196,7 +196,8 @@ def test_bench_command_refuses_bad_options_in_one_line(capsys, argv,
 
 
 def test_a_planner_changed_per_plate_runs_goals_both_planners_accept():
-    scenario = load_scenario()
+    # (The paper's planner: its goal check turns on c and the speed.)
+    scenario = bench.with_planner(load_scenario(), "paper")
     changes = {2: {"c": 1.0, "slide_speed_estimate": 0.01}}
     texts = bench.plate_scenarios(scenario, changes, [1, 2])
     assert load_scenario(data=texts[1]).planner.model.c == 0.6
@@ -240,6 +241,20 @@ def test_each_rows_command_reruns_its_trial_and_fig12_is_the_chosen_one(
     rerun = json.loads(out.getvalue())
     assert rerun["final_error_mm"] == float(rows[1]["final_error_mm"])
     assert rerun["pulses"] == int(rows[1]["pulses"])
+
+
+def test_every_trials_command_line_parses_back_to_its_poses():
+    # mm and degrees on the command line: a trial keeps the pose its text
+    # parses to, so the command reruns it bit for bit.
+    from vib2move_drake.cli.parsing import pose_mm_deg
+    scenario = load_scenario()
+    for goals in ("bench", "anywhere"):
+        for trial in bench.make_trials(scenario, 20, 3, [1, 5],
+                                       goals=goals):
+            argv = shlex.split(bench.trial_command(trial))
+            start = pose_mm_deg(argv[argv.index("--start") + 1])
+            goal = pose_mm_deg(argv[argv.index("--goal") + 1])
+            assert (list(start), list(goal)) == (trial.start, trial.goal)
 
 
 def test_a_changed_scenario_is_in_the_command(tmp_path):
@@ -379,7 +394,7 @@ def test_planners_run_the_same_trials_side_by_side(tmp_path, capsys):
 
 
 def test_bench_goals_anywhere_runs_the_anywhere_trials(tmp_path):
-    scenario = load_scenario()
+    scenario = bench.with_planner(load_scenario(), "paper")
     scenario.robot.enabled = False
     result = bench.run_planners(scenario, ["paper"], trials=1, seed=2,
                                 plate_ids=[3], progress=False,

@@ -12,7 +12,7 @@ from pydrake.systems.primitives import PassThrough
 from vib2move_drake import ports
 from vib2move_drake.controller import build_controller
 from vib2move_drake.run import run_reconfiguration
-from vib2move_drake.planner import Stage
+from vib2move_drake.planner import PlannerParams, Stage
 from vib2move_drake.plates import get_plate
 from vib2move_drake.scenario import load_scenario
 from vib2move_drake.slider import PlateVariation
@@ -25,6 +25,8 @@ STATION_PORTS = {ports.GRIPPER_POSE_MEASURED, ports.OBJECT_POSE_MEASURED,
 
 def _scenario(start, goal, *, ideal=True, seed=0):
     scenario = load_scenario()
+    # This file tests the paper's planner and PI.
+    scenario.planner = PlannerParams()
     scenario.task.start = list(start)
     scenario.task.goal = list(goal)
     scenario.station.plate.variation.enabled = not ideal

@@ -17,6 +17,7 @@ from vib2move_drake.hardware.lcm_systems import StatusTimeoutError
 from vib2move_drake.hardware.log import (load_run_log, read_lcm_log,
                                          recording_from_lcmlog, run_rejected)
 from vib2move_drake.hardware.station import EDGE_SEQ_BASE
+from vib2move_drake.planner import PlannerParams
 from vib2move_drake.scenario import load_scenario
 
 PLATE = "VIB2MOVE_PLATE_POSE"
@@ -28,6 +29,8 @@ START, WINDOW = 0.5, 0.4        # s: when the faults act, for how long
 
 def _scenario(*faults, budget=1.5, seed=0):
     scenario = load_scenario("loopback")
+    # (The paper's planner: the fault windows are timed on its pulses.)
+    scenario.planner = PlannerParams()
     scenario.seed = seed
     scenario.task.start = [0.0, -0.02, 0.0]
     scenario.task.goal = [0.005, 0.02, 0.2]

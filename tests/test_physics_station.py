@@ -123,8 +123,10 @@ def test_closed_loop_on_physics_centres_the_plate_and_stops_vibrating():
     the time budget runs out mid-stage the run fails with the pads off."""
     start = (0.0, -0.04, 0.0)
     scenario = _scenario("physics", start=start, goal=(0.01, 0.03, 0.3))
-    scenario.planner.slide_speed_estimate = load_scenario(
-        systems_dir() / "sim_physics.yaml").planner.slide_speed_estimate
+    # The physics scenario's planner: the paper's, with the speed fitted
+    # on the physics plant.
+    scenario.planner = load_scenario(
+        systems_dir() / "sim_physics.yaml").planner
     scenario.robot.enabled = False
     scenario.planner.time_budget = 0.8
     result = run_reconfiguration(scenario, record_path=True)

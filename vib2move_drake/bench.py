@@ -49,6 +49,7 @@ import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 
 from vib2move_drake import limit_surface
+from vib2move_drake.cli.parsing import pose_mm_deg
 from vib2move_drake.controller import check_goal
 from vib2move_drake.engine import PROGRESS_TOPIC, Engine
 from vib2move_drake.planner import PlannerParams
@@ -184,8 +185,18 @@ def make_trials(scenario, trials: int, seed: int, plate_ids=None,
             start, goal, discarded = sampler(plates[plate_id], rng, params,
                                              also=others)
             out.append(Trial(plate_id, i, int(rng.integers(2 ** 31)),
-                             start.tolist(), goal.tolist(), discarded))
+                             command_pose(start), command_pose(goal),
+                             discarded))
     return out
+
+
+def command_pose(q) -> list[float]:
+    """The pose (m, m, rad) that ``q``'s text on a trial's command line
+    (:func:`trial_command`: mm, mm, degrees) parses back to.  A trial keeps
+    that pose, so its command reruns it bit for bit: not every float in
+    metres is some float in millimetres divided by 1000, and the precise
+    planner's path parts from the last bit."""
+    return list(pose_mm_deg(_pose_text([float(v) for v in q])))
 
 
 # --- One trial: a pure function of (scenario YAML, Trial) -------------------

@@ -104,9 +104,8 @@ class Scenario:
     """One reconfiguration: every setting of the run diagram.
 
     ``seed`` fixes the simulated plate's differences, its step noise and the
-    camera noise.  ``planner`` (the paper's ``!PlannerParams``, the default
-    until the precise planner beats it on the bench, or
-    ``!PrecisePlannerParams``; with its limit-surface ``model`` and
+    camera noise.  ``planner`` (``!PrecisePlannerParams``, the default, or the
+    paper's ``!PlannerParams``; with its limit-surface ``model`` and
     ``time_budget``) and ``controller`` are the controller's; ``actuator``
     the gripper's planar rate limits (every station: the hardware station
     limits its command the same way); ``robot`` the arm and the working
@@ -116,8 +115,8 @@ class Scenario:
     """
     seed: int = 0
     task: TaskConfig = dataclasses.field(default_factory=TaskConfig)
-    planner: typing.Union[PlannerParams, PrecisePlannerParams] = \
-        dataclasses.field(default_factory=PlannerParams)
+    planner: typing.Union[PrecisePlannerParams, PlannerParams] = \
+        dataclasses.field(default_factory=PrecisePlannerParams)
     controller: PIParams = dataclasses.field(default_factory=PIParams)
     actuator: ActuatorConfig = dataclasses.field(
         default_factory=ActuatorConfig)
