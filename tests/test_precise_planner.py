@@ -399,3 +399,41 @@ def test_an_ideal_plate_is_not_the_catalogued_anisotropic_one():
     assert scenario.planner.plate_anisotropy              # not mutated
     paper = load_scenario("sim")
     assert planner_for(paper) is paper.planner
+
+
+def test_the_finish_turns_towards_the_goal_angle_and_not_past_it():
+    # At the goal point with only the angle off, the finishing pulse turns
+    # the plate towards phi_g and stops there: no turn past it (which a
+    # later pulse would have to undo from the hanging angle's other side).
+    params = pp.PrecisePlannerParams().validate()
+    b = pp.belief(params)
+    plate = get_plate(1)
+    goal = (0.0087, 0.022, math.radians(-15.9))
+    for delta in (-2.0, -0.8, 0.8, 2.0):
+        q = (goal[0], goal[1], goal[2] + math.radians(delta))
+        theta, duration, _, _ = pp.finish_pulse(q, goal, b, params, plate)
+        after = pp.roll(q, theta, duration, b, params)
+        left = math.degrees(pp.wrap_angle(after[2] - goal[2]))
+        assert abs(left) < min(abs(delta) / 5, math.degrees(
+            params.aim_angle) / 2), delta
+        assert math.hypot(after[0] - goal[0], after[1] - goal[1]) < 2e-4
+
+
+def test_the_finish_takes_a_pulse_that_itself_brings_the_pose_nearer():
+    # 2.4 mm short of the goal with the angle right (a state a bench run
+    # reached): the greedy finish slides most of the way with the angle
+    # kept, where the choice by whole model finishes takes a pulse that
+    # leaves the pose farther (it trusts the model's later pulses).
+    plate = get_plate(1)
+    goal = (0.0087, 0.022, math.radians(-15.9))
+    q = (0.0078, 0.0197, math.radians(-15.2))
+    ends = {}
+    for greedy in (True, False):
+        params = pp.PrecisePlannerParams(finish_greedy=greedy).validate()
+        b = pp.belief(params)
+        theta, duration, _, here = pp.finish_pulse(q, goal, b, params,
+                                                   plate)
+        ends[greedy] = pp.goal_cost(pp.roll(q, theta, duration, b, params),
+                                    goal, params)
+    assert ends[True] < pp.FINISH_GAIN * here / 10
+    assert ends[False] > 5 * ends[True]

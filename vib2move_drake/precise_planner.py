@@ -121,6 +121,10 @@ class PrecisePlannerParams(BasePlannerParams):
             (:func:`_turn_pulse`) and the model miss (m) it must save.
         finish_small_tilt: the finish's turn candidates are at
             ``turn_tilt`` and, if positive, at this smaller tilt too, rad.
+        finish_greedy: the finish takes the pulse whose own model end is
+            nearest the goal when one brings it ``FINISH_GAIN`` nearer, and
+            weighs whole finishes (:func:`finish_rollout`) only when none
+            does.
         finish_time_weight: the finish charges this much goal cost per
             second the gripper needs to turn to a candidate's angle.
         plate_anisotropy: the model starts from the plate's catalogued
@@ -180,6 +184,7 @@ class PrecisePlannerParams(BasePlannerParams):
     turn_search: bool = True
     finish_small_tilt: float = 0.4
     finish_time_weight: float = 1.0
+    finish_greedy: bool = True
     turn_search_gain: float = 0.0002
     plate_anisotropy: bool = True
     plan_tolerance: float = 0.002
@@ -520,14 +525,20 @@ def within(q, goal, position: float, angle: float) -> bool:
             and abs(float(wrap_angle(q[2] - goal[2]))) < angle)
 
 
+#: A finishing pulse is worth its time when the model says it cuts the
+#: goal cost to this share (else the finish stops within the tolerance).
+FINISH_GAIN = 0.8
+
+
 def finish_pulse(q, goal, b: Belief, params: PrecisePlannerParams,
                  plate: PlateSpec | None = None,
                  theta_e: float | None = None):
     """The finishing control: the pulse (theta rad, duration s) whose model
-    outcome, followed by the model's :func:`finish_rollout`, ends nearest
-    the goal (:func:`goal_cost`), among approach pulses (the goal point
-    above the pressure centre, up to +-12 deg off) and turns at :func:`turn_angle`
-    either way; None when none beats stopping here.  Returns (theta,
+    outcome ends nearest the goal (:func:`goal_cost`; with ``finish_greedy``
+    when one ends ``FINISH_GAIN`` nearer, else followed by the model's
+    :func:`finish_rollout`), among approach pulses (the goal point
+    above the pressure centre, up to +-12 deg off) and turns towards phi_g
+    at :func:`turn_angle`, not past it; None when none beats stopping here.  Returns (theta,
     duration, predicted cost, cost of stopping)."""
     here = goal_cost(q, goal, params)
     centre = b.model.pressure_centre
@@ -540,26 +551,41 @@ def finish_pulse(q, goal, b: Belief, params: PrecisePlannerParams,
     for offset in (-12, -6, -3, -1, 0, 1, 3, 6, 12):
         for k in range(1, longest + 1):
             candidates.append((aim + math.radians(offset), k * up))
-    for sign in (1.0, -1.0):
-        for tilt in (params.turn_tilt, params.finish_small_tilt):
-            if tilt <= 0:
-                continue
+    # Turns towards phi_g only, and not past it.  A turn away, a slide and
+    # a turn back
+    # correct a sideways miss by swept area: the model plans that
+    # exactly, but on the plate each leg errs by about the correction, and
+    # a turn past finish_angle hands the plate back to stage 3's turn,
+    # which aims short: the two turned it +-5-10 deg pulse after pulse.
+    sign = 1.0 if wrap_angle(goal[2] - q[2]) > 0 else -1.0
+    for tilt in (params.turn_tilt, params.finish_small_tilt):
+        if tilt > 0:
             theta = turn_angle(q, q[2] + sign * 0.1, b, params, tilt)
-            for k in range(1, 16):
+            reach = turn_duration(q, theta, goal[2], b, params, 15 * up)
+            for k in range(1, 1 + max(1, int(round(reach / up)))):
                 candidates.append((theta, k * up))
-    scored = []
+    ends = []
     for theta, duration in candidates:
         after = roll(q, theta, duration, b, params)
-        if not pad_ok(after, plate, params):
-            continue
-        cost = goal_cost(finish_rollout(after, goal, b, params), goal,
-                         params)
-        swing = 0.0 if theta_e is None else abs(
-            clamp_angle(theta, params) - theta_e) / params.turn_rate
-        scored.append((cost, duration, theta,
-                       cost + params.finish_time_weight * swing))
-    if not scored:
+        if pad_ok(after, plate, params):
+            swing = 0.0 if theta_e is None else abs(
+                clamp_angle(theta, params) - theta_e) / params.turn_rate
+            ends.append((after, duration, theta,
+                         params.finish_time_weight * swing))
+    if not ends:
         return None, None, here, here
+    # A pulse that by itself brings the pose nearer (greedy) is the
+    # robust choice; only when none does, the model's whole finish
+    # (a plan of several pulses, as good as the model) decides.
+    scored = [(goal_cost(after, goal, params), duration, theta, charge)
+              for after, duration, theta, charge in ends]
+    if not params.finish_greedy or min(
+            item[0] for item in scored) >= FINISH_GAIN * here:
+        scored = [(goal_cost(finish_rollout(after, goal, b, params), goal,
+                             params), duration, theta, charge)
+                  for after, duration, theta, charge in ends]
+    scored = [(cost, duration, theta, cost + charge)
+              for cost, duration, theta, charge in scored]
     best_cost = min(item[0] for item in scored)
     if best_cost >= here:
         return None, None, here, here
@@ -873,7 +899,7 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
             theta, duration, cost, here = finish_pulse(
                 q, goal, b, params, plate,
                 theta_e if params.finish_time_weight > 0 else None)
-            if theta is None or cost > 0.8 * here:
+            if theta is None or cost > FINISH_GAIN * here:
                 if within(q, goal, params.r_error, params.angle_tolerance):
                     return _done(memory, t, q)
                 if theta is None:
