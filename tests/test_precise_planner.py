@@ -124,7 +124,8 @@ def test_zigzag_pulses_identify_the_offset_and_rc():
                        free=[True, True, True, True, False])
     # The offset across the line to the centre of mass (horizontal in P,
     # the centre of mass being above the pad), r c and the speed.  (The
-    # offset along that line has no lever here: stage 2's probes find it.)
+    # offset along that line has no lever here: stage 2's travel and
+    # stage 3's turns, at other tilts, show it; or `probes`.)
     theta = np.mean([r.theta for r in records])
 
     def across(v):

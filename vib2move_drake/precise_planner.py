@@ -85,7 +85,10 @@ class PrecisePlannerParams(BasePlannerParams):
             +-``probe_tilt`` (rad) from the hanging angle: their turns
             identify the pressure centre's offset along the finger's line
             to the centre of mass and r c at large tilts, which stage 1's
-            zig-zag (the offset across that line) cannot.
+            zig-zag (the offset across that line) cannot.  Off (0) by
+            default: stage 3's own turns show the same after its first
+            pulse, and the probes' gripper swings (about 4 rad) cost 3 s
+            a run for no gain on the bench.
         fixed_point_iterations, fixed_point_damping: :func:`turn_start`.
         plan_dt: the time step of the planner's rollouts, s.
         estimate: refit the plate's parameters after every pulse.
@@ -160,7 +163,7 @@ class PrecisePlannerParams(BasePlannerParams):
     probe_radius: float = 0.012
     probe_tilt: float = math.radians(60.0)
     probe_pulse: float = 0.06
-    probes: int = 2
+    probes: int = 0
     fixed_point_iterations: int = 6
     fixed_point_damping: float = 0.8
     plan_dt: float = 0.005
@@ -183,7 +186,7 @@ class PrecisePlannerParams(BasePlannerParams):
     guard_distance: float = 0.006
     turn_search: bool = True
     finish_small_tilt: float = 0.4
-    finish_time_weight: float = 1.0
+    finish_time_weight: float = 4.0
     finish_greedy: bool = True
     turn_search_gain: float = 0.0002
     plate_anisotropy: bool = True
@@ -537,7 +540,8 @@ def finish_pulse(q, goal, b: Belief, params: PrecisePlannerParams,
     outcome ends nearest the goal (:func:`goal_cost`; with ``finish_greedy``
     when one ends ``FINISH_GAIN`` nearer, else followed by the model's
     :func:`finish_rollout`), among approach pulses (the goal point
-    above the pressure centre, up to +-12 deg off) and turns towards phi_g
+    above the pressure centre, up to +-12 deg off), zero-torque outward
+    pulses (the hanging angle) and turns towards phi_g
     at :func:`turn_angle`, not past it; None when none beats stopping here.  Returns (theta,
     duration, predicted cost, cost of stopping)."""
     here = goal_cost(q, goal, params)
@@ -548,9 +552,13 @@ def finish_pulse(q, goal, b: Belief, params: PrecisePlannerParams,
     longest = max(1, int(round(min(dist / b.speed, params.pulse_duration)
                                / up)))
     candidates = []
-    for offset in (-12, -6, -3, -1, 0, 1, 3, 6, 12):
+    # (And the hanging angle: C slides straight out at zero torque, which
+    # shortens a miss short of the goal whatever its sideways part.)
+    hang = _near(hang_angle(q, centre), 0.0)
+    for theta in [aim + math.radians(offset) for offset in (
+            -12, -6, -3, -1, 0, 1, 3, 6, 12)] + [hang]:
         for k in range(1, longest + 1):
-            candidates.append((aim + math.radians(offset), k * up))
+            candidates.append((theta, k * up))
     # Turns towards phi_g only, and not past it.  A turn away, a slide and
     # a turn back
     # correct a sideways miss by swept area: the model plans that
