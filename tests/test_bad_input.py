@@ -80,6 +80,13 @@ CASES = [
      "planner.r_error"),
     (["sim", *GOAL, "--scenario-text", "{plannr: {}}"], "plannr"),
     (["sim", *GOAL, "--scenario-text", "{seed: abc}"], "--scenario-text"),
+    (["sim", *GOAL, "--scenario-text", "{task: {goal: {a: 1}}}"],
+     "task.goal must be a list, not a mapping"),
+    (["sim", *GOAL, "--scenario-text", "{planner: {model: {pressure_centre: "
+      "{a: 1}}}}"], "planner.model.pressure_centre must be a list"),
+    (["sim", *GOAL, "--scenario-text", "{station: {plate: !LimitSurfacePlate "
+      "{variation: [1]}}}"], "station.plate.variation must be a mapping, "
+     "not a list"),
     (["sim", *GOAL, "--scenario-text", "[1, 2]"], "--scenario-text"),
     # run: scenarios, stations, LCM URLs, faults, logs
     (["run", "--scenario", "/nope.yaml", "--object", "1", *GOAL],

@@ -22,6 +22,8 @@ import dataclasses
 import typing
 from pathlib import Path
 
+import yaml
+
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import SimulatorConfig
 
@@ -165,7 +167,65 @@ def _load(what: str, **kwargs) -> Scenario:
     except (RuntimeError, ValueError, TypeError, KeyError,
             AssertionError) as error:   # pydrake yaml asserts on some shapes
         message = " ".join(str(error).split())
+        where = _misshapen_field(kwargs)
+        if where:
+            field, expected, got = where
+            message = (f"{field or 'the scenario'} must be {expected}, "
+                       f"not {got} ({message})")
         raise ValueError(f"{what}: {message}") from None
+
+
+class _UntaggedLoader(yaml.SafeLoader):
+    """Reads a scenario's YAML as plain data, Drake's type tags dropped."""
+
+
+def _untagged(loader, suffix, node):
+    if isinstance(node, yaml.MappingNode):
+        return loader.construct_mapping(node, deep=True)
+    if isinstance(node, yaml.SequenceNode):
+        return loader.construct_sequence(node, deep=True)
+    return loader.construct_scalar(node)
+
+
+_UntaggedLoader.add_multi_constructor("!", _untagged)
+
+
+def _shape(value) -> str:
+    return ("a mapping" if isinstance(value, dict) else
+            "a list" if isinstance(value, (list, tuple)) else "a value")
+
+
+def _misshapen(value, default, path: str):
+    """(dotted field, expected, got) of the first field of the YAML data
+    ``value`` whose shape (mapping, list, value) is not its default's."""
+    if dataclasses.is_dataclass(default):
+        if not isinstance(value, dict):
+            return path, "a mapping", _shape(value)
+        for key, item in value.items():
+            if isinstance(key, str) and hasattr(default, key):
+                found = _misshapen(item, getattr(default, key),
+                                   f"{path}.{key}" if path else key)
+                if found:
+                    return found
+        return None
+    expected = _shape(default)
+    if default is not None and not isinstance(default, SimulatorConfig) \
+            and expected != _shape(value):
+        return path, expected, _shape(value)
+    return None
+
+
+def _misshapen_field(kwargs):
+    """The field a failed yaml_load_typed(**kwargs) tripped on, when the
+    YAML reads as data and one field's shape is wrong (Drake's own message
+    names no field), else None."""
+    try:
+        text = kwargs["data"] if "data" in kwargs else Path(
+            kwargs["filename"]).read_text()
+        value = yaml.load(text, Loader=_UntaggedLoader)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return None
+    return _misshapen(value, kwargs["defaults"], "")
 
 
 def load_scenario(scenario=None, *, text: str | None = None,
