@@ -182,7 +182,7 @@ class PrecisePlannerParams(BasePlannerParams):
     travel_mpc: bool = False
     trim_gain: float = 0.5
     max_trim: float = 0.1
-    guard_turn: float = math.radians(45.0)
+    guard_turn: float = math.radians(60.0)
     guard_distance: float = 0.006
     turn_search: bool = True
     finish_small_tilt: float = 0.4
