@@ -541,9 +541,9 @@ def finish_pulse(q, goal, b: Belief, params: PrecisePlannerParams,
     when one ends ``FINISH_GAIN`` nearer, else followed by the model's
     :func:`finish_rollout`), among approach pulses (the goal point
     above the pressure centre, up to +-12 deg off), zero-torque outward
-    pulses (the hanging angle) and turns towards phi_g
-    at :func:`turn_angle`, not past it; None when none beats stopping here.  Returns (theta,
-    duration, predicted cost, cost of stopping)."""
+    pulses (the hanging angle) and turns towards phi_g at
+    :func:`turn_angle`, not past it; None when none beats stopping here.
+    Returns (theta, duration, predicted cost, cost of stopping)."""
     here = goal_cost(q, goal, params)
     centre = b.model.pressure_centre
     aim = _near(aim_above(q, pressure_point(goal, b), centre), 0.0)
@@ -560,10 +560,9 @@ def finish_pulse(q, goal, b: Belief, params: PrecisePlannerParams,
         for k in range(1, longest + 1):
             candidates.append((theta, k * up))
     # Turns towards phi_g only, and not past it.  A turn away, a slide and
-    # a turn back
-    # correct a sideways miss by swept area: the model plans that
-    # exactly, but on the plate each leg errs by about the correction, and
-    # a turn past finish_angle hands the plate back to stage 3's turn,
+    # a turn back correct a sideways miss by swept area: the model plans
+    # that exactly, but on the plate each leg errs by about the correction,
+    # and a turn past finish_angle hands the plate back to stage 3's turn,
     # which aims short: the two turned it +-5-10 deg pulse after pulse.
     sign = 1.0 if wrap_angle(goal[2] - q[2]) > 0 else -1.0
     for tilt in (params.turn_tilt, params.finish_small_tilt):
