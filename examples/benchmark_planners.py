@@ -171,8 +171,7 @@ def main():
                           r["final_q_mm_deg"])
     if args.json:
         with open(args.json, "w") as f:
-            json.dump(report, f,
-                      indent=1, default=str)
+            json.dump(report, f, indent=1, default=str)
 
 
 if __name__ == "__main__":

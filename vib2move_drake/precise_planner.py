@@ -584,15 +584,13 @@ def finish_pulse(q, goal, b: Belief, params: PrecisePlannerParams,
     # A pulse that by itself brings the pose nearer (greedy) is the
     # robust choice; only when none does, the model's whole finish
     # (a plan of several pulses, as good as the model) decides.
-    scored = [(goal_cost(after, goal, params), duration, theta, charge)
-              for after, duration, theta, charge in ends]
-    if not params.finish_greedy or min(
-            item[0] for item in scored) >= FINISH_GAIN * here:
-        scored = [(goal_cost(finish_rollout(after, goal, b, params), goal,
-                             params), duration, theta, charge)
-                  for after, duration, theta, charge in ends]
-    scored = [(cost, duration, theta, cost + charge)
-              for cost, duration, theta, charge in scored]
+    greedy = params.finish_greedy and min(
+        goal_cost(end[0], goal, params) for end in ends) < FINISH_GAIN * here
+    scored = []
+    for after, duration, theta, charge in ends:
+        cost = goal_cost(after if greedy else
+                         finish_rollout(after, goal, b, params), goal, params)
+        scored.append((cost, duration, theta, cost + charge))
     best_cost = min(item[0] for item in scored)
     if best_cost >= here:
         return None, None, here, here

@@ -197,7 +197,8 @@ def _shape(value) -> str:
 
 def _misshapen(value, default, path: str):
     """(dotted field, expected, got) of the first field of the YAML data
-    ``value`` whose shape (mapping, list, value) is not its default's."""
+    ``value`` whose shape (mapping, list, value) is not its default's;
+    fields of other types (Drake's own configs) are not judged."""
     if dataclasses.is_dataclass(default):
         if not isinstance(value, dict):
             return path, "a mapping", _shape(value)
@@ -208,10 +209,9 @@ def _misshapen(value, default, path: str):
                 if found:
                     return found
         return None
-    expected = _shape(default)
-    if default is not None and not isinstance(default, SimulatorConfig) \
-            and expected != _shape(value):
-        return path, expected, _shape(value)
+    if isinstance(default, (list, tuple, bool, int, float, str)) and \
+            _shape(default) != _shape(value):
+        return path, _shape(default), _shape(value)
     return None
 
 
