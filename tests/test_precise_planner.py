@@ -438,3 +438,38 @@ def test_the_finish_takes_a_pulse_that_itself_brings_the_pose_nearer():
                                     goal, params)
     assert ends[True] < pp.FINISH_GAIN * here / 10
     assert ends[False] > 5 * ends[True]
+
+
+def _stage_one(params, q, goal, truth_x):
+    """Stage 1's pulses on the model of ``truth_x``: the pose it hands
+    over at."""
+    truth = pp.belief(params, truth_x)
+    memory = pp.PreciseMemory(stage=1, hold_xy=(0.0, 0.0))
+    for _ in range(80):
+        memory = pp.decide(memory, 0.0, q, 0.0, get_plate(1), goal, params)
+        if memory.stage != 1:
+            return q
+        q = pp.roll(q, memory.target_angle, memory.pulse_length, truth,
+                    params)
+        memory = dataclasses.replace(memory, phase="observe",
+                                     stage_pulses=memory.stage_pulses + 1)
+    raise AssertionError("stage 1 did not end")
+
+
+@pytest.mark.parametrize("start, goal", [
+    ((0.02, -0.035, 0.0), (0.0, 0.03, 0.6)),
+    ((-0.025, -0.03, 0.3), (0.01, 0.03, -0.2))])
+def test_stage_one_turns_the_plate_to_the_goal_angle_on_its_way_in(start,
+                                                                    goal):
+    # By the swept-area rule, a slide aimed beside the centre of mass
+    # turns the plate: stage 1 does the turn the goal needs on the way in,
+    # on a plate whose pressure centre and r c differ from the model's.
+    params = pp.PrecisePlannerParams().validate()
+    truth_x = np.array([0.0008, -0.0005, math.log(1.1), 0.0, 0.0])
+    q = _stage_one(params, start, goal, truth_x)
+    straight = _stage_one(dataclasses.replace(params, steer_offset=0.0),
+                          start, goal, truth_x)
+    assert math.hypot(q[0], q[1]) < params.centre_radius
+    left = abs(float(pp.wrap_angle(goal[2] - q[2])))
+    assert left < math.radians(8.0)
+    assert abs(float(pp.wrap_angle(goal[2] - straight[2]))) > 3.0 * left

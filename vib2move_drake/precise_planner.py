@@ -10,7 +10,9 @@ Stages (the ``stage`` output uses :class:`~vib2move_drake.planner.Stage`):
 1. CENTRE: slide the finger to the centre of mass, the gripper angle
    zig-zagging +-``zigzag_tilt`` about the angle that puts the centre of
    mass above the (estimated) pressure centre: the pulses' turns identify
-   the pressure-centre offset and r c (:mod:`vib2move_drake.estimation`).
+   the pressure-centre offset and r c (:mod:`vib2move_drake.estimation`);
+   on the way it turns the plate towards phi_g, aiming beside the centre
+   of mass (:func:`centre_aim_point`: the swept-area rule).
 2. GOAL: slide out along the ray to the point S from which the model's
    turn ends ``approach_distance`` short of the goal point on the line
    through the centre of mass (:func:`turn_start`, a damped fixed point of
@@ -135,6 +137,11 @@ class PrecisePlannerParams(BasePlannerParams):
             then follows its zero-torque curves (:func:`ray_point`).
         plan_tolerance: goals whose turn the nominal model's plan ends
             farther than this from its aim are refused, m (0: none).
+        steer_offset, steer_share, steer_radius: stage 1 turns the plate
+            towards phi_g on its way in, aiming up to ``steer_offset`` (m;
+            0: off) beside the centre of mass (:func:`centre_aim_point`)
+            to be done within ``steer_share`` of the way, not within
+            ``steer_radius`` (m) of the centre of mass.
         stage_guard: a stage that has made this many pulses switches
             strategy (stage 1, this many more than :func:`centre_pulses`,
             hands over to stage 2, stage 2 goes direct,
@@ -191,6 +198,9 @@ class PrecisePlannerParams(BasePlannerParams):
     turn_search_gain: float = 0.0002
     plate_anisotropy: bool = True
     plan_tolerance: float = 0.002
+    steer_offset: float = 0.005
+    steer_share: float = 0.6
+    steer_radius: float = 0.008
 
     def validate(self) -> "PrecisePlannerParams":
         super().validate()
@@ -239,6 +249,9 @@ class PrecisePlannerParams(BasePlannerParams):
                     0.0, 100.0)
         check_range("travel_edge_weight", self.travel_edge_weight, 0.0,
                     10.0, "m/rad")
+        check_range("steer_offset", self.steer_offset, 0.0, 0.02, "m")
+        check_range("steer_share", self.steer_share, 0.05, 1.0)
+        check_range("steer_radius", self.steer_radius, 0.0, 0.1, "m")
         _check_int("stage_guard", self.stage_guard, 1,
                    self.max_stage_pulses)
         return self
@@ -817,7 +830,8 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
                 # stage 2 plans from wherever the finger is.)
                 memory = _enter(memory, Stage.GOAL, t, target=())
                 continue
-            aim = _near(aim_above(q, (0.0, 0.0), centre), 0.0)
+            aim = _near(aim_above(q, centre_aim_point(q, goal, b, params),
+                                  centre), 0.0)
             # The zig-zag stays symmetric (an unbalanced one turns the
             # plate one way every pulse): smaller near the range's ends.
             margin = params.tilt_range_margin
@@ -914,6 +928,54 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
             return _pulse(memory, t, _near(theta, theta_e), duration, params)
         return memory
     return memory
+
+
+def steer_goal(q, goal_phi: float, b: Belief,
+               params: PrecisePlannerParams) -> float:
+    """The relative angle, rad, stage 1 steers the plate towards: phi_g,
+    or as near it (on the way from q's angle) as keeps the angle that aims
+    the finger at the centre of mass ``travel_margin`` plus
+    ``zigzag_tilt`` inside the range."""
+    centre = b.model.pressure_centre
+    margin = params.travel_margin + params.zigzag_tilt
+
+    def ok(phi):
+        aim = _near(aim_above((q[0], q[1], phi), (0.0, 0.0), centre), 0.0)
+        return in_range(aim, params, margin)
+
+    need = float(wrap_angle(goal_phi - q[2]))
+    if ok(q[2] + need) or not ok(q[2]):
+        return q[2] + need if ok(q[2] + need) else float(q[2])
+    lo, hi = 0.0, 1.0
+    for _ in range(10):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(q[2] + mid * need) else (lo, mid)
+    return float(q[2]) + lo * need
+
+
+def centre_aim_point(q, goal, b: Belief, params: PrecisePlannerParams):
+    """Stage 1's aim (x, y), m: the centre of mass, or, while the plate
+    must turn towards :func:`steer_goal`, a point beside it at a distance
+    h across the finger's line to it, so the slide passes the centre of
+    mass at about h and the plate turns by h / (r c)^2 per metre of slide
+    (the swept-area rule, ``limit_surface.swept_area_turn``).  h is what
+    turns the rest of the way within ``steer_share`` of the distance left,
+    at most ``steer_offset`` and a third of that distance; 0 within
+    ``steer_radius`` of the centre of mass."""
+    c = pressure_point(q, b)
+    dist = math.hypot(c[0], c[1])
+    if params.steer_offset <= 0.0 or dist < max(params.steer_radius,
+                                                 1e-6):
+        return 0.0, 0.0
+    left = float(wrap_angle(steer_goal(q, goal[2], b, params) - q[2]))
+    travel = params.steer_share * max(dist - params.centre_radius, 1e-6)
+    h = left * b.model.torsion_radius ** 2 / travel
+    h = min(max(h, -params.steer_offset), params.steer_offset)
+    h = min(max(h, -dist / 3.0), dist / 3.0)
+    # d phi = -2 dA / (r c)^2 with dA = (C x dC) / 2: aiming at -h n, n =
+    # z x C / |C|, sweeps dA = -h ds / 2 per ds of slide: d phi = h ds / (r c)^2.
+    nx, ny = -c[1] / dist, c[0] / dist
+    return -h * nx, -h * ny
 
 
 def centre_pulses(memory: PreciseMemory, b: Belief,
