@@ -440,15 +440,17 @@ def test_the_finish_takes_a_pulse_that_itself_brings_the_pose_nearer():
     assert ends[False] > 5 * ends[True]
 
 
-def _stage_one(params, q, goal, truth_x):
+def _stage_one(params, q, goal, truth_x, angles=None):
     """Stage 1's pulses on the model of ``truth_x``: the pose it hands
-    over at."""
+    over at (its gripper angles appended to ``angles``)."""
     truth = pp.belief(params, truth_x)
     memory = pp.PreciseMemory(stage=1, hold_xy=(0.0, 0.0))
     for _ in range(80):
         memory = pp.decide(memory, 0.0, q, 0.0, get_plate(1), goal, params)
         if memory.stage != 1:
             return q
+        if angles is not None:
+            angles.append(memory.target_angle)
         q = pp.roll(q, memory.target_angle, memory.pulse_length, truth,
                     params)
         memory = dataclasses.replace(memory, phase="observe",
@@ -471,5 +473,20 @@ def test_stage_one_turns_the_plate_to_the_goal_angle_on_its_way_in(start,
                           start, goal, truth_x)
     assert math.hypot(q[0], q[1]) < params.centre_radius
     left = abs(float(pp.wrap_angle(goal[2] - q[2])))
-    assert left < math.radians(8.0)
-    assert abs(float(pp.wrap_angle(goal[2] - straight[2]))) > 3.0 * left
+    assert left < math.radians(6.0)
+    assert abs(float(pp.wrap_angle(goal[2] - straight[2]))) > 2.0 * left
+
+
+def test_stage_one_zigzags_over_its_first_pulses_only():
+    # The zig-zag identifies the plate in its first pulses; after them
+    # stage 1 goes straight (each zig-zag pulse swings the gripper by
+    # twice the tilt).
+    params = pp.PrecisePlannerParams().validate()
+    angles = []
+    _stage_one(params, (0.02, -0.035, 0.0), (0.0, 0.03, 0.6),
+               np.zeros(estimation.SIZE), angles)
+    swings = np.abs(np.diff(angles))
+    n = params.zigzag_pulses
+    assert len(angles) > n + 3
+    assert np.all(swings[:n - 1] > 1.5 * params.zigzag_tilt)
+    assert np.all(swings[n:] < 0.5 * params.zigzag_tilt)

@@ -62,7 +62,8 @@ class PrecisePlannerParams(BasePlannerParams):
             close to the goal, m, rad.
         frames: camera images averaged per observation ...
         finish_frames: ... and in stage 3's finish (:func:`frames_needed`).
-        zigzag_tilt: stage 1's alternating tilt about its aim, rad.
+        zigzag_tilt: stage 1's alternating tilt about its aim, rad ...
+        zigzag_pulses: ... over its first this many pulses (then none).
         centre_radius: stage 1 ends this close to the centre of mass, m.
         min_centre_pulses: ... after at least this many pulses, or at
             once within ``near_centre``, m.
@@ -157,6 +158,7 @@ class PrecisePlannerParams(BasePlannerParams):
     frames: int = 2
     finish_frames: int = 10
     zigzag_tilt: float = math.radians(10.0)
+    zigzag_pulses: int = 10
     centre_radius: float = 0.004
     near_centre: float = 0.0025
     min_centre_pulses: int = 4
@@ -212,6 +214,8 @@ class PrecisePlannerParams(BasePlannerParams):
         _check_int("finish_frames", self.finish_frames, 1, 60)
         check_range("plan_tolerance", self.plan_tolerance, 0.0, 0.05, "m")
         check_range("zigzag_tilt", self.zigzag_tilt, 0.0, 0.5, "rad")
+        _check_int("zigzag_pulses", self.zigzag_pulses, 0,
+                   self.max_stage_pulses)
         check_range("centre_radius", self.centre_radius, 1e-4, 0.05, "m")
         _check_int("min_centre_pulses", self.min_centre_pulses, 0, 100)
         check_range("near_centre", self.near_centre, 0.0,
@@ -835,9 +839,10 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
             # The zig-zag stays symmetric (an unbalanced one turns the
             # plate one way every pulse): smaller near the range's ends.
             margin = params.tilt_range_margin
-            tilt = max(0.0, min(params.zigzag_tilt,
-                                aim - params.angle_min - margin,
-                                params.angle_max - margin - aim))
+            tilt = 0.0 if memory.stage_pulses >= params.zigzag_pulses \
+                else max(0.0, min(params.zigzag_tilt,
+                                  aim - params.angle_min - margin,
+                                  params.angle_max - margin - aim))
             theta = aim + memory.zig * tilt
             duration = min(params.travel_pulse, max(
                 params.pulse_duration,
