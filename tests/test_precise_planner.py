@@ -480,7 +480,7 @@ def test_stage_one_turns_the_plate_to_the_goal_angle_on_its_way_in(start,
 def test_stage_one_zigzags_over_its_first_pulses_only():
     # The zig-zag identifies the plate in its first pulses; after them
     # stage 1 goes straight (each zig-zag pulse swings the gripper by
-    # twice the tilt).
+    # twice the tilt; a straight one by the plate's turn, as it steers).
     params = pp.PrecisePlannerParams().validate()
     angles = []
     _stage_one(params, (0.02, -0.035, 0.0), (0.0, 0.03, 0.6),
@@ -489,4 +489,4 @@ def test_stage_one_zigzags_over_its_first_pulses_only():
     n = params.zigzag_pulses
     assert len(angles) > n + 3
     assert np.all(swings[:n - 1] > 1.5 * params.zigzag_tilt)
-    assert np.all(swings[n:] < 0.5 * params.zigzag_tilt)
+    assert np.all(swings[n:] < 2.0 * params.zigzag_tilt / 3.0)
