@@ -88,6 +88,10 @@ CASES = [
       "{variation: [1]}}}"], "station.plate.variation must be a mapping, "
      "not a list"),
     (["sim", *GOAL, "--scenario-text", "[1, 2]"], "--scenario-text"),
+    (["bench", "--scenario-text", "{compared_planners: {paper: "
+      "!PrecisePlannerParams {}}}"],
+     "compared_planners.paper: accepted are paper: !PlannerParams, "
+     "precise: !PrecisePlannerParams"),
     # run: scenarios, stations, LCM URLs, faults, logs
     (["run", "--scenario", "/nope.yaml", "--object", "1", *GOAL],
      "/nope.yaml"),

@@ -409,3 +409,25 @@ def test_bench_goals_anywhere_runs_the_anywhere_trials(tmp_path):
         bench.run_bench(scenario, trials=1, seed=2, plate_ids=[3],
                         progress=False, out_dir=tmp_path / "paper",
                         resume=True)
+
+
+def test_compared_planners_give_the_other_planner_its_own_settings():
+    # E.g. the precise planner believing the load-proportional model on
+    # the physics plant, the paper's keeping its limit surface at the
+    # speed fitted for that.
+    scenario = load_scenario("sim_physics", text=(
+        "{planner: !PrecisePlannerParams {slide_speed_estimate: 0.010, "
+        "model: {c: 0.9, modified: false, norm_length: 1.0e-6}}, "
+        "compared_planners: {paper: !PlannerParams "
+        "{slide_speed_estimate: 0.0168}}}"))
+    paper = bench.with_planner(scenario, "paper").planner
+    precise = bench.with_planner(scenario, "precise").planner
+    assert type(paper).__name__ == "PlannerParams"
+    assert paper.slide_speed_estimate == 0.0168
+    assert paper.model.modified and paper.model.c == 0.6
+    assert precise.slide_speed_estimate == 0.010
+    assert not precise.model.modified and precise.model.c == 0.9
+    # Without an entry: that type's defaults at the scenario's speed.
+    del scenario.compared_planners["paper"]
+    plain = bench.with_planner(scenario, "paper").planner
+    assert plain.slide_speed_estimate == 0.010

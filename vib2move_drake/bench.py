@@ -56,9 +56,8 @@ from vib2move_drake.planner import PlannerParams
 from vib2move_drake.plotting import (plot_error_distribution,
                                      plot_model_errors, plot_stage_path)
 from vib2move_drake.plates import PlateSpec, load_plates
-from vib2move_drake.precise_planner import PrecisePlannerParams
 from vib2move_drake.run import planner_for, run_reconfiguration
-from vib2move_drake.scenario import load_scenario
+from vib2move_drake.scenario import PLANNER_NAMES, load_scenario
 from vib2move_drake.se2 import wrap_angle
 from vib2move_drake.sim_station import LimitSurfacePlate, sample_variation
 
@@ -943,7 +942,7 @@ def run_bench(scenario, *, trials: int = 10, seed: int = 0,
 
 #: The planners of :func:`run_planners` (`vib2move bench --planners`): name
 #: -> the scenario's ``planner:`` type.
-PLANNERS = {"paper": PlannerParams, "precise": PrecisePlannerParams}
+PLANNERS = PLANNER_NAMES
 #: The Table II average fields of the planners' summary (mm, degrees,
 #: shares 0..1, pulses, simulated s).
 SUMMARY_FIELDS = ("rmse_position_mm", "rmse_orientation_deg", "within_rate",
@@ -962,11 +961,14 @@ def _planners_sha1(planners) -> str | None:
 
 def with_planner(scenario, name: str):
     """A copy of ``scenario`` whose planner is the PLANNERS ``name``: the
-    scenario's own if it is of that type, else that type's defaults with the
-    scenario planner's ``slide_speed_estimate`` (m/s, fitted per plant)."""
+    scenario's own if it is of that type, else its ``compared_planners``
+    entry of that name, else that type's defaults with the scenario
+    planner's ``slide_speed_estimate`` (m/s, fitted per plant)."""
     kind = PLANNERS[name]
     out = copy.deepcopy(scenario)
-    if type(out.planner) is not kind:
+    if type(out.planner) is not kind and name in out.compared_planners:
+        out.planner = out.compared_planners[name]
+    elif type(out.planner) is not kind:
         speed = out.planner.slide_speed_estimate
         out.planner = kind()
         out.planner.slide_speed_estimate = speed

@@ -8,8 +8,9 @@ it was.
 Stages (the ``stage`` output uses :class:`~vib2move_drake.planner.Stage`):
 
 1. CENTRE: slide the finger to the centre of mass, the gripper angle
-   zig-zagging +-``zigzag_tilt`` about the angle that puts the centre of
-   mass above the (estimated) pressure centre: the pulses' turns identify
+   zig-zagging +-``zigzag_tilt`` (over the first ``zigzag_pulses``) about
+   the angle that puts the centre of mass above the (estimated) pressure
+   centre: the pulses' turns identify
    the pressure-centre offset and r c (:mod:`vib2move_drake.estimation`);
    on the way it turns the plate towards phi_g, aiming beside the centre
    of mass (:func:`centre_aim_point`: the swept-area rule).

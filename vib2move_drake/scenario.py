@@ -101,6 +101,11 @@ STATION_KINDS = {SimStation: "sim", LoopbackStation: "loopback",
                  HardwareStation: "hardware"}
 
 
+#: The planners by name (``vib2move bench --planners``): name -> the type
+#: of its ``planner:`` section.
+PLANNER_NAMES = {"paper": PlannerParams, "precise": PrecisePlannerParams}
+
+
 @dataclasses.dataclass
 class Scenario:
     """One reconfiguration: every setting of the run diagram.
@@ -108,7 +113,11 @@ class Scenario:
     ``seed`` fixes the simulated plate's differences, its step noise and the
     camera noise.  ``planner`` (``!PrecisePlannerParams``, the default, or the
     paper's ``!PlannerParams``; with its limit-surface ``model`` and
-    ``time_budget``) and ``controller`` are the controller's; ``actuator``
+    ``time_budget``) and ``controller`` are the controller's;
+    ``compared_planners`` ({name: params}, names of :data:`PLANNER_NAMES`)
+    the settings ``vib2move bench --planners`` gives the other planners
+    on this scenario's plant (by default that type's defaults with
+    ``planner.slide_speed_estimate``); ``actuator``
     the gripper's planar rate limits (every station: the hardware station
     limits its command the same way); ``robot`` the arm and the working
     plane; ``station`` which station, with its own settings; ``simulator``
@@ -119,6 +128,9 @@ class Scenario:
     task: TaskConfig = dataclasses.field(default_factory=TaskConfig)
     planner: typing.Union[PrecisePlannerParams, PlannerParams] = \
         dataclasses.field(default_factory=PrecisePlannerParams)
+    compared_planners: typing.Dict[
+        str, typing.Union[PrecisePlannerParams, PlannerParams]] = \
+        dataclasses.field(default_factory=dict)
     controller: PIParams = dataclasses.field(default_factory=PIParams)
     actuator: ActuatorConfig = dataclasses.field(
         default_factory=ActuatorConfig)
@@ -258,6 +270,14 @@ def validate(scenario: Scenario) -> Scenario:
                           ("actuator", scenario.actuator),
                           ("robot", scenario.robot)):
         _checked(name, section)
+    for name, section in scenario.compared_planners.items():
+        kind = PLANNER_NAMES.get(name)
+        if kind is None or type(section) is not kind:
+            raise ValueError(
+                f"compared_planners.{name}: accepted are "
+                + ", ".join(f"{n}: !{k.__name__}"
+                            for n, k in PLANNER_NAMES.items()))
+        _checked(f"compared_planners.{name}", section)
     station = scenario.station
     for field in dataclasses.fields(station):
         section = getattr(station, field.name)
