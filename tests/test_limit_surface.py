@@ -131,6 +131,24 @@ def test_modified_update_shrinks_the_step_as_rotation_dominates():
     np.testing.assert_allclose(modified_sizes, STEP * k, rtol=1e-12)
 
 
+def test_load_proportional_limit_slides_a_fixed_step_and_turns_with_torque():
+    # The plain update with the torque row out of the normalisation: the
+    # finger translates the step length whatever the torque, and the plate
+    # turns by the torque over (r c)^2 per metre -- what the physics plant
+    # does (docs/model.md); the limit surface trades one for the other.
+    linear = dataclasses.replace(PARAMS, modified=False, norm_length=1e-6)
+    offsets = np.array([0.0, 0.005, 0.01, 0.02, 0.04])
+    q_r = np.column_stack([-offsets, np.zeros(5), np.zeros(5)])
+    xi = ls.step_twist(q_r, np.zeros(5), linear, STEP)
+    np.testing.assert_allclose(np.hypot(xi[:, 0], xi[:, 1]), STEP,
+                               rtol=1e-6)
+    np.testing.assert_allclose(np.abs(xi[:, 2]),
+                               offsets * STEP / PARAMS.torsion_radius ** 2,
+                               rtol=1e-6)
+    surface = ls.step_twist(q_r, np.zeros(5), PARAMS, STEP)
+    assert np.all(np.diff(np.hypot(surface[:, 0], surface[:, 1])) < 0)
+
+
 def test_step_moves_the_plate_about_the_instantaneous_centre():
     q_e = np.zeros(3)
     q_r = np.array([-0.02, 0.01, 0.3])

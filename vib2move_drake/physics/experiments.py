@@ -420,7 +420,8 @@ def identify_model(model: LimitSurfaceParams, *, plate_ids=range(1, 7),
     Returns (SI): ``c``, ``plates`` {plate_id: {slide_speed m/s,
     rmse_position m, rmse_orientation rad, baseline (m, rad)}} at that c,
     ``rows`` (c, score, rmse_position, rmse_orientation over all pulses),
-    ``sim_per_cpu``.
+    ``baseline`` (the RMSE of predicting no motion over all pulses, m,
+    rad), ``sim_per_cpu``.
     """
     params = (PhysicsPlantParams() if params is None else params).validate()
     check_range("pulses_per_plate", pulses_per_plate, 1, 10000, "")
@@ -455,7 +456,10 @@ def identify_model(model: LimitSurfaceParams, *, plate_ids=range(1, 7),
                          rmse_orientation=ang))
         fits[c] = plates
     best = min(rows, key=lambda r: r["score"])
+    baseline = pulse_errors(results, np.array([r.q_r_before
+                                               for r in results]))
     return dict(c=best["c"], plates=fits[best["c"]], rows=rows,
+                baseline=baseline,
                 pulses_per_plate=pulses_per_plate, duration=duration,
                 sim_per_cpu=sum(p.sim_time for p in results)
                 / sum(p.cpu_time for p in results))
