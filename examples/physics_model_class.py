@@ -17,7 +17,7 @@ and c, and the no-motion baseline.
 
     .venv/bin/python examples/physics_model_class.py [--pulses 8]
 
-About 200 CPU s at 8 pulses per plate (the pulses run once per class).
+About 120 CPU s at 8 pulses per plate (the pulses run once per class).
 """
 
 import argparse

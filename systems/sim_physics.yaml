@@ -8,10 +8,10 @@
 # documented in vib2move_drake/physics/params.py.
 # The paper's planner, not the default precise one: the precise planner's
 # limit-surface fit does not represent this plant (docs/model.md, "The
-# precise planner"). On the same 6 trials it ends nearer the goal point
-# (7.34 mm against 9.60 mm) but not the angle (1.68 deg against 1.13 deg),
-# in twice the time; `{planner: !PrecisePlannerParams {slide_speed_estimate:
-# 0.0168}}` selects it.
+# precise planner"). On the same 6 trials it ends 4 within 3 mm & 1 deg
+# against none, but one turn stopped with the plate held 39 mm off (8.75 mm
+# / 8.63 deg against 9.60 mm / 1.13 deg); `{planner: !PrecisePlannerParams
+# {slide_speed_estimate: 0.0168}}` selects it.
 planner: !PlannerParams
   # The speed fitted on the physics plant by `vib2move bench --model
   # --plant physics` (40 fit pulses of 0.1 s on the six plates, seed 0).
