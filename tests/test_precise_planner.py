@@ -490,3 +490,47 @@ def test_stage_one_zigzags_over_its_first_pulses_only():
     assert len(angles) > n + 3
     assert np.all(swings[:n - 1] > 1.5 * params.zigzag_tilt)
     assert np.all(swings[n:] < 2.0 * params.zigzag_tilt / 3.0)
+
+
+def _stage_three(params, q, goal, truth, pulses=7):
+    """Stage 3's pulses on the model ``truth``: the angles left to phi_g
+    after each (rad) and the last pose."""
+    memory = pp.PreciseMemory(stage=3, hold_xy=(0.0, 0.0),
+                              history=((3, 0.0, 0),))
+    left = []
+    for _ in range(pulses):
+        memory = pp.decide(memory, 0.0, q, 0.0, get_plate(1), goal, params)
+        if memory.stage != 3 or abs(pp.wrap_angle(goal[2] - q[2])) < \
+                params.finish_angle:
+            break
+        end = pp.roll(q, memory.target_angle, memory.pulse_length, truth,
+                      params)
+        memory = dataclasses.replace(
+            memory, phase="observe", stage_pulses=memory.stage_pulses + 1,
+            pulses=memory.pulses + 1, records=memory.records + (
+                estimation.PulseRecord(q, memory.target_angle,
+                                       memory.pulse_length, end),))
+        q = end
+        left.append(float(pp.wrap_angle(goal[2] - q[2])))
+    return left, q
+
+
+def test_turn_pulses_shrink_after_an_overshoot(monkeypatch):
+    # A plate that turns in proportion to the torque (the physics plant's
+    # load-proportional behaviour, here with a smaller r c than believed)
+    # overshoots phi_g; turn and counter-turn then overshoot further each
+    # time while the finger slides out.  Halving the pulse after each
+    # overshoot converges.
+    params = pp.PrecisePlannerParams().validate()
+    truth = pp.Belief(dataclasses.replace(
+        params.model, modified=False, norm_length=1e-6, c=0.7),
+        params.slide_speed_estimate)
+    start, goal = (0.0, 0.03, 0.0), (0.0, 0.033, 0.7)
+    left, q = _stage_three(params, start, goal, truth)
+    assert abs(left[0]) > math.radians(10.0) and left[0] < 0   # overshot
+    assert abs(left[-1]) < params.finish_angle
+    assert math.hypot(q[0], q[1]) < 0.04
+    monkeypatch.setattr(pp, "OVERSHOOT_SHRINK", 1.0)
+    swinging, out = _stage_three(params, start, goal, truth)
+    assert min(abs(v) for v in swinging) > math.radians(15.0)
+    assert math.hypot(out[0], out[1]) > 0.055

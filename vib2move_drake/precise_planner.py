@@ -1025,6 +1025,30 @@ def _best_turn_end(q, goal, aim, b, params, plate):
     return best
 
 
+#: After a stage-3 pulse that turned the plate past phi_g, the next turn
+#: pulse is at most this share of it.
+OVERSHOOT_SHRINK = 0.5
+
+
+def overshoot_limit(memory, goal, params: PrecisePlannerParams) -> float:
+    """The longest next stage-3 turn pulse, s: ``OVERSHOOT_SHRINK`` of
+    the last one if that turned the plate past phi_g by more than
+    ``finish_angle``, else ``max_turn_pulse``.  Where the model turns the
+    plate too slowly, turn and counter-turn otherwise overshoot further
+    each time (the finger sliding out with each) until the pad reaches the
+    edge; the shrinking pulses converge whatever the model's error."""
+    entry = next((p for s, _, p in reversed(memory.history)
+                  if s == int(Stage.ORIENTATION)), None)
+    if entry is None or len(memory.records) <= entry:
+        return params.max_turn_pulse
+    last = memory.records[-1]
+    before = float(wrap_angle(goal[2] - last.start[2]))
+    after = float(wrap_angle(goal[2] - last.end[2]))
+    if before * after < 0.0 and abs(after) > params.finish_angle:
+        return OVERSHOOT_SHRINK * last.duration
+    return params.max_turn_pulse
+
+
 def _turn_pulse(memory, t, q, goal, b, params, theta_e, plate=None):
     """Stage 3's pulse: the tilt (of ``turn_tilt`` and smaller ones) whose
     model turn ends nearest :func:`approach_aim`, as long as the model
@@ -1064,6 +1088,7 @@ def _turn_pulse(memory, t, q, goal, b, params, theta_e, plate=None):
             if m2 < best[0]:
                 best = (m2, clamp_angle(theta1, params), d1)
         _, theta, duration = best
+    duration = min(duration, overshoot_limit(memory, goal, params))
     if not pad_ok(roll(q, theta, duration, b, params), plate, params):
         # At the range's end the turn has no tilt left and only slides
         # out: stop with the plate held rather than lose it.
