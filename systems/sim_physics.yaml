@@ -6,13 +6,13 @@
 #   vib2move sim --scenario sim_physics --goal 10,30,17     (~0.1x real time)
 # Every other setting keeps its default; PhysicsPlantParams' fields are
 # documented in vib2move_drake/physics/params.py.
-# The paper's planner, not the default precise one: the precise planner's
-# limit-surface fit does not represent this plant (docs/model.md, "The
-# precise planner"). On the same 6 trials it ends 4 within 3 mm & 1 deg
-# against none, but one turn stopped with the plate held 39 mm off (8.75 mm
-# / 8.63 deg against 9.60 mm / 1.13 deg); `{planner: !PrecisePlannerParams
-# {slide_speed_estimate: 0.0168}}` selects it.
-planner: !PlannerParams
+# The precise planner, as in the other scenarios. On this plant its
+# limit-surface fit mispredicts (docs/model.md, "The precise planner"),
+# but it identifies enough to end 4 of the bench's 6 physics trials within
+# 3 mm & 1 deg against none for the paper's planner (3.05 mm / 0.42 deg
+# against 9.60 mm / 1.13 deg); `{planner: !PlannerParams
+# {slide_speed_estimate: 0.0168}}` selects the paper's.
+planner:
   # The speed fitted on the physics plant by `vib2move bench --model
   # --plant physics` (40 fit pulses of 0.1 s on the six plates, seed 0).
   slide_speed_estimate: 0.0168

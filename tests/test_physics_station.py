@@ -14,6 +14,7 @@ from vib2move_drake.cli import main
 from vib2move_drake.cli.bench import PLANTS
 from vib2move_drake.controller import build_controller
 from vib2move_drake.physics import PhysicsPlantParams, PhysicsPlate
+from vib2move_drake.planner import PlannerParams
 from vib2move_drake.plates import get_plate
 from vib2move_drake.resources import systems_dir
 from vib2move_drake.run import run_reconfiguration
@@ -123,10 +124,10 @@ def test_closed_loop_on_physics_centres_the_plate_and_stops_vibrating():
     the time budget runs out mid-stage the run fails with the pads off."""
     start = (0.0, -0.04, 0.0)
     scenario = _scenario("physics", start=start, goal=(0.01, 0.03, 0.3))
-    # The physics scenario's planner: the paper's, with the speed fitted
-    # on the physics plant.
-    scenario.planner = load_scenario(
-        systems_dir() / "sim_physics.yaml").planner
+    # The paper's planner, with the physics scenario's speed (fitted on
+    # the physics plant).
+    scenario.planner = PlannerParams(slide_speed_estimate=load_scenario(
+        systems_dir() / "sim_physics.yaml").planner.slide_speed_estimate)
     scenario.robot.enabled = False
     scenario.planner.time_budget = 0.8
     result = run_reconfiguration(scenario, record_path=True)

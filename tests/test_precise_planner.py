@@ -184,10 +184,10 @@ def test_camera_bias_is_seeded_pose_dependent_and_not_averaged_away():
 
 def test_scenario_selects_either_planner_by_tag():
     # The precise planner is the default (it beats the paper's on the
-    # bench: RMSE and share within 3 mm & 1 deg); the physics scenario
-    # keeps the paper's.
+    # bench and on the physics plant: RMSE and share within 3 mm & 1 deg).
     assert type(load_scenario().planner) is pp.PrecisePlannerParams
-    assert type(load_scenario("sim_physics").planner) is PlannerParams
+    assert type(load_scenario("sim_physics").planner) is \
+        pp.PrecisePlannerParams
     precise = load_scenario(text="{planner: !PrecisePlannerParams {}}")
     assert isinstance(precise.planner, pp.PrecisePlannerParams)
     paper = load_scenario(text="{planner: !PlannerParams {}}").planner
