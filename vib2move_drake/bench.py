@@ -966,12 +966,10 @@ def with_planner(scenario, name: str):
     planner's ``slide_speed_estimate`` (m/s, fitted per plant)."""
     kind = PLANNERS[name]
     out = copy.deepcopy(scenario)
-    if type(out.planner) is not kind and name in out.compared_planners:
-        out.planner = out.compared_planners[name]
-    elif type(out.planner) is not kind:
+    if type(out.planner) is not kind:
         speed = out.planner.slide_speed_estimate
-        out.planner = kind()
-        out.planner.slide_speed_estimate = speed
+        out.planner = out.compared_planners.get(name) or kind(
+            slide_speed_estimate=speed)
     out.planner.validate()
     return out
 

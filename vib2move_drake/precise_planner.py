@@ -950,8 +950,10 @@ def steer_goal(q, goal_phi: float, b: Belief,
         return in_range(aim, params, margin)
 
     need = float(wrap_angle(goal_phi - q[2]))
-    if ok(q[2] + need) or not ok(q[2]):
-        return q[2] + need if ok(q[2] + need) else float(q[2])
+    if ok(q[2] + need):
+        return float(q[2]) + need
+    if not ok(q[2]):
+        return float(q[2])
     lo, hi = 0.0, 1.0
     for _ in range(10):
         mid = 0.5 * (lo + hi)
@@ -978,8 +980,9 @@ def centre_aim_point(q, goal, b: Belief, params: PrecisePlannerParams):
     h = left * b.model.torsion_radius ** 2 / travel
     h = min(max(h, -params.steer_offset), params.steer_offset)
     h = min(max(h, -dist / 3.0), dist / 3.0)
-    # d phi = -2 dA / (r c)^2 with dA = (C x dC) / 2: aiming at -h n, n =
-    # z x C / |C|, sweeps dA = -h ds / 2 per ds of slide: d phi = h ds / (r c)^2.
+    # d phi = -2 dA / (r c)^2 with dA = (C x dC) / 2: aiming at -h n
+    # (n = z x C / |C|) sweeps dA = -h ds / 2 per ds of slide, so
+    # d phi = h ds / (r c)^2.
     nx, ny = -c[1] / dist, c[0] / dist
     return -h * nx, -h * ny
 
