@@ -12,11 +12,12 @@ paper,precise``.
         [--processes 2] [--json out.json (tables and rows)] [--set FIELD=VALUE ...]
 
 Prints per planner and plate: RMSE position (mm) and orientation (deg),
-the share of runs within 3 mm and 1 deg, the success rate, mean pulses and
-mean simulated time (s).  "anywhere": start anywhere with the pad on the
-plate, start angle uniform in +-60 deg, goal point anywhere with the pad on
-the plate, goal angle within +-60 deg of the start's, goals the planner
-refuses discarded (counted).
+the share of runs within 3 mm and 1 deg, the success rate, mean pulses,
+mean simulated time (s), and the mean turn (deg) left where stages 2 and 3
+begin (``left2``, ``left3``; true pose).  "anywhere": start anywhere
+with the pad on the plate, start angle uniform in +-60 deg, goal point
+anywhere with the pad on the plate, goal angle within +-60 deg of the
+start's, goals the planner refuses discarded (counted).
 """
 
 import argparse
@@ -38,7 +39,7 @@ def _run(job):
     scenario.task.object_id = trial.plate_id
     scenario.task.start = list(trial.start)
     scenario.task.goal = list(trial.goal)
-    result = run_reconfiguration(scenario)
+    result = run_reconfiguration(scenario, record_path=True)
     return {"plate": trial.plate_id, "trial": trial.trial,
             "start_phi_deg": math.degrees(trial.start[2]),
             "goal_x_mm": trial.goal[0] * 1e3,
@@ -51,7 +52,20 @@ def _run(job):
             "reason": result.reason, "discarded_goals": trial.discarded,
             "stages": [(s["stage"], round(s["t_s"], 1), s["pulses"])
                        for s in result.stages],
-            "final_q_mm_deg": _final(result, trial.goal)}
+            "final_q_mm_deg": _final(result, trial.goal),
+            "left_deg": _left(result.path, trial.goal)}
+
+
+def _left(path, goal):
+    """|phi_g - phi| (deg) of the true pose where stages 2 and 3 begin
+    (nan for a stage not reached): how much turn each stage inherits."""
+    left = []
+    for stage in (2, 3):
+        rows = path[path[:, 4] == stage] if path is not None else ()
+        left.append(round(abs(math.degrees(math.remainder(
+            goal[2] - rows[0, 3], 2 * math.pi))), 2) if len(rows)
+            else math.nan)
+    return left
 
 
 def _final(result, goal):
@@ -91,6 +105,8 @@ def summarise(rows):
             "pulses": float(np.mean([r["pulses"] for r in rows])),
             "sim_time_s": float(np.mean([r["sim_time_s"] for r in rows])),
             "max_mm": float(pos.max()), "max_deg": float(np.abs(ang).max()),
+            "left2_deg": float(np.nanmean([r["left_deg"][0] for r in rows])),
+            "left3_deg": float(np.nanmean([r["left_deg"][1] for r in rows])),
             "discarded": int(sum(r["discarded_goals"] for r in rows))}
 
 
@@ -150,13 +166,14 @@ def main():
               f"{args.plant})")
         print(f"{'plate':>5} {'n':>3} {'mm':>6} {'deg':>6} {'in3/1':>6} "
               f"{'succ':>5} {'pulses':>6} {'sim s':>6} {'max mm':>6} "
-              f"{'maxdeg':>6} {'disc':>5}")
+              f"{'maxdeg':>6} {'disc':>5} {'left2':>5} {'left3':>5}")
         for key, t in table.items():
             print(f"{key!s:>5} {t['n']:>3} {t['rmse_mm']:6.2f} "
                   f"{t['rmse_deg']:6.2f} {100*t['within_3mm_1deg']:5.0f}% "
                   f"{100*t['success']:4.0f}% {t['pulses']:6.1f} "
                   f"{t['sim_time_s']:6.1f} {t['max_mm']:6.2f} "
-                  f"{t['max_deg']:6.2f} {t['discarded']:>5}")
+                  f"{t['max_deg']:6.2f} {t['discarded']:>5} "
+                  f"{t['left2_deg']:5.1f} {t['left3_deg']:5.1f}")
         if args.verbose:
             for r in rows:
                 if r["final_error_mm"] > 2 or abs(r["final_error_deg"]) > 0.7:
