@@ -1,14 +1,16 @@
 """A tuning tool for the planners: each planner on the goals it accepts
 itself (the bench's Table II sampler or goals anywhere, ``bench.make_trials``),
-with the correlated camera error on, precise-planner fields set from the
-command line (``--set``), single trials (``--only``) and the bad runs'
-stages and final error along / across the goal's ray (``--verbose``).
+with the correlated camera error on (``--camera``: which of the camera's
+errors to keep), precise-planner fields set from the command line
+(``--set``), single trials (``--only``) and the bad runs' stages and final
+error along / across the goal's ray (``--verbose``).
 The comparison on the same trials for both is ``vib2move bench --planners
 paper,precise``.
 
     .venv/bin/python examples/benchmark_planners.py [--ideal] \
         [--goals bench|anywhere] [--trials 10] [--plates 1,2,3,4,5,6] \
         [--planners precise,paper] [--plant limit_surface|physics] \
+        [--camera both|white|bias|none] \
         [--processes 2] [--json out.json (tables and rows)] [--set FIELD=VALUE ...]
 
 Prints per planner and plate: RMSE position (mm) and orientation (deg),
@@ -123,6 +125,10 @@ def main():
                         choices=("limit_surface", "physics"))
     parser.add_argument("--processes", type=int, default=2)
     parser.add_argument("--json", default=None)
+    parser.add_argument("--camera", default="both",
+                        choices=("both", "white", "bias", "none"),
+                        help="the simulated camera's errors kept: white "
+                        "noise, the correlated bias, both or none")
     parser.add_argument("--verbose", action="store_true")
     parser.add_argument("--only", default="",
                         help="run only these trials: plate:trial,...")
@@ -148,6 +154,11 @@ def main():
             scenario.station.plate = PhysicsPlantParams()
         if args.ideal:
             scenario.station.plate.variation.enabled = False
+        camera = scenario.station.camera
+        if args.camera in ("bias", "none"):
+            camera.position_noise = camera.angle_noise = 0.0
+        if args.camera in ("white", "none"):
+            camera.bias_position = camera.bias_angle = 0.0
         trials = bench.make_trials(scenario, args.trials, args.seed,
                                    plate_ids, goals=args.goals)
         if args.only:
