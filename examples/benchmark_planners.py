@@ -30,8 +30,10 @@ import numpy as np
 
 from vib2move_drake import bench
 from vib2move_drake.physics import PhysicsPlantParams
+from vib2move_drake.planner import Stage
 from vib2move_drake.run import run_reconfiguration
 from vib2move_drake.scenario import dump_scenario, load_scenario
+from vib2move_drake.se2 import wrap_angle
 
 
 def _run(job):
@@ -62,11 +64,10 @@ def _left(path, goal):
     """|phi_g - phi| (deg) of the true pose where stages 2 and 3 begin
     (nan for a stage not reached): how much turn each stage inherits."""
     left = []
-    for stage in (2, 3):
+    for stage in (Stage.GOAL, Stage.ORIENTATION):
         rows = path[path[:, 4] == stage] if path is not None else ()
-        left.append(round(abs(math.degrees(math.remainder(
-            goal[2] - rows[0, 3], 2 * math.pi))), 2) if len(rows)
-            else math.nan)
+        left.append(round(abs(math.degrees(float(wrap_angle(
+            goal[2] - rows[0, 3])))), 2) if len(rows) else math.nan)
     return left
 
 
