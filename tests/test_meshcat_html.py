@@ -3,8 +3,6 @@ Chromium screenshots of exported HTML), the goal's outline, the legend, the
 last state drawn at the end, and the overlay's trail logic."""
 
 import math
-import shutil
-import subprocess
 import types
 
 import numpy as np
@@ -12,6 +10,7 @@ import pytest
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 
+import headless_chromium
 from vib2move_drake import limit_surface
 from vib2move_drake.plates import get_plate
 from vib2move_drake.recording import FINAL_HOLD, Recording, replay
@@ -24,12 +23,7 @@ from vib2move_drake.robot.visualizer import (
     VIEW_FIELD, Vib2MoveOverlay, camera_pose, export_html, goal_outline_bars,
     legend_entries, legend_image, start_recording, static_html)
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-CHROMIUM_FLAGS = [
-    "--headless", "--no-sandbox", "--disable-gpu",
-    "--disable-background-networking", "--no-first-run",
-    "--disable-component-update", "--disable-sync", "--disable-quic",
-]
+CHROMIUM = headless_chromium.CHROMIUM
 #: The screenshots' window, px.
 WINDOW = (800, 600)
 #: The share of a screenshot's pixels in the plate's colour that the
@@ -203,29 +197,28 @@ def test_a_forced_publish_draws_the_last_stage(stage, lamp):
 
 # Screenshots --------------------------------------------------------------
 
-def screenshot(html, png, profile, budget_ms=6000, tries=3):
-    """Headless Chromium's screenshot (WINDOW) of ``html`` after
-    ``budget_ms`` of virtual time (the animation plays meanwhile).
-    Headless Chromium now and then hangs with a virtual-time budget on a
-    loaded machine (nothing of the page's doing): such a try is killed
-    after 40 s and made again with a fresh profile."""
+#: True once the page's Meshcat animation, if any, has played to its end
+#: (it stops on its last frame).
+ANIMATION_ENDED = "!viewer.animator.playing"
+
+
+def screenshot(html, png, profile, tries=3):
+    """Headless Chromium's screenshot (WINDOW) of ``html`` once its
+    animation, if any, has ended.  A try the browser does not finish within
+    a minute is made again, with a fresh profile."""
     if CHROMIUM is None:
         pytest.skip("chromium is not installed")
     for attempt in range(tries):
         folder = profile.with_name(f"{profile.name}-{attempt}")
         folder.mkdir(exist_ok=True)
         try:
-            subprocess.run(
-                [CHROMIUM, *CHROMIUM_FLAGS, f"--user-data-dir={folder}",
-                 f"--window-size={WINDOW[0]},{WINDOW[1]}",
-                 f"--virtual-time-budget={budget_ms}",
-                 f"--screenshot={png}", html.as_uri()],
-                check=True, timeout=40, stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL)
+            headless_chromium.screenshot(html, png, folder, WINDOW,
+                                          until=ANIMATION_ENDED)
             return _pixels(png)
-        except subprocess.TimeoutExpired:
+        except headless_chromium.ChromiumError:
             continue
-    pytest.fail(f"headless Chromium hung {tries} times on {html.name}")
+    pytest.fail(f"headless Chromium did not answer {tries} times on "
+                f"{html.name}")
 
 
 def _pixels(png):
@@ -295,11 +288,8 @@ def test_replay_html_frames_the_work_and_ends_on_the_done_lamp(tmp_path):
     recording = _done_recording()
     html = tmp_path / "replay.html"
     replay(recording, html=html)
-    # Well past the end (recording + hold; the margin for a loaded
-    # machine): the animation stops on its last frame.
-    budget = int((recording.duration + FINAL_HOLD + 4.0) * 1000)
-    rgb = screenshot(html, tmp_path / "end.png", tmp_path / "profile",
-                     budget)
+    # At the end: the animation stops on its last frame.
+    rgb = screenshot(html, tmp_path / "end.png", tmp_path / "profile")
     assert_frames_the_work(rgb)
     X_WP = plane_pose(RobotConfig().plane_position)
     camera, target = camera_pose(X_WP)

@@ -317,11 +317,9 @@ def test_loopback_run_html_and_its_lcm_log_replay_show_the_same_picture(
     again = tmp_path / "replay.html"
     assert main(["replay", str(log), "--html", str(again)]) == 0
     capsys.readouterr()
-    budget = 6000                 # past both ends (1.5 s, + the hold)
-    run_rgb = screenshot(html, tmp_path / "run.png", tmp_path / "p1",
-                         budget)
-    replay_rgb = screenshot(again, tmp_path / "replay.png", tmp_path / "p2",
-                            budget)
+    # Both at their ends.
+    run_rgb = screenshot(html, tmp_path / "run.png", tmp_path / "p1")
+    replay_rgb = screenshot(again, tmp_path / "replay.png", tmp_path / "p2")
     assert_frames_the_work(run_rgb)
     assert_frames_the_work(replay_rgb)
     # The same picture: the plate's pixels agree to a few percent (the
