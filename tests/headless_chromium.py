@@ -134,12 +134,12 @@ def screenshot(html, png, profile, size, until="true", timeout_s=60.0):
                   "--remote-debugging-pipe", "about:blank"],
                  time.monotonic() + timeout_s)
     try:
-        pages = [t for t in pipe.call("Target.getTargets")["targetInfos"]
-                 if t["type"] == "page"]
-        if not pages:
-            raise ChromiumError("no page target")
-        pipe.session = pipe.call("Target.attachToTarget",
-                                 targetId=pages[0]["targetId"],
+        pages = [t["targetId"] for t in pipe.call(
+            "Target.getTargets")["targetInfos"] if t["type"] == "page"]
+        # (The first tab may not be there yet: then open one.)
+        target = pages[0] if pages else pipe.call(
+            "Target.createTarget", url="about:blank")["targetId"]
+        pipe.session = pipe.call("Target.attachToTarget", targetId=target,
                                  flatten=True)["sessionId"]
         pipe.call("Emulation.setDeviceMetricsOverride", width=width,
                   height=height, deviceScaleFactor=1, mobile=False)
