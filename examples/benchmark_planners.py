@@ -188,7 +188,8 @@ def main():
                   f"{t['left2_deg']:5.1f} {t['left3_deg']:5.1f}")
         if args.verbose:
             for r in rows:
-                if r["final_error_mm"] > 2 or abs(r["final_error_deg"]) > 0.7:
+                if (not r["success"] or r["final_error_mm"] > 2
+                        or abs(r["final_error_deg"]) > 0.7):
                     print("  bad:", r["plate"], r["trial"],
                           f"{r['final_error_mm']:.2f} mm "
                           f"{r['final_error_deg']:.2f} deg",

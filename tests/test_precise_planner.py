@@ -236,6 +236,43 @@ def test_stage_two_goes_straight_when_its_aim_needs_the_range_end():
     assert pp.in_range(going.target_angle, params)
 
 
+@pytest.mark.parametrize("q, goal", [
+    ((0.002, 0.003, 0.3), (0.02, 0.025, -0.2)),
+    ((-0.003, 0.001, 0.0), (0.015, 0.03, 0.5))])
+def test_stage_two_aims_for_the_angle_its_travel_arrives_at(q, goal):
+    # Stage 2's slide turns the plate on the way to S (7-42 deg here), and
+    # the turn from S depends on the angle it starts at: S planned for the
+    # arrival angle makes the model's travel and turn end at the aim.
+    plate = get_plate(1)
+    misses = []
+    for iterations in (0, 2):
+        params = pp.PrecisePlannerParams(
+            travel_turn_iterations=iterations).validate()
+        b = pp.belief(params)
+        target = pp.travel_turn_start(q, goal, b, params, plate)
+        arrived = pp.travel_rollout(q, target, b, params)
+        assert abs(arrived[2] - q[2]) > math.radians(5.0)
+        end = pp.simulate_turn(arrived, goal[2], b, params)
+        aim = pp.approach_aim(goal, params, b)
+        misses.append(math.hypot(end[0] - aim[0], end[1] - aim[1]))
+    assert misses[0] > 3e-4
+    assert misses[1] < 0.1 * misses[0]
+
+
+def test_stage_two_travel_does_not_reach_for_a_target_behind():
+    # The finger already farther out than S (a noisy image put it on S's
+    # ray, the truth was beside it): the slide only goes out, so the
+    # model's travel there ends at once, without the 40 deg that pursuing
+    # S from behind turned the plate in the model.
+    params = pp.PrecisePlannerParams().validate()
+    b = pp.belief(params, (-0.001, 0.001, 0.0, 0.0, 0.0))
+    q = (-0.0265, 0.0082, 0.1)
+    assert pp.travel_rollout(q, (-0.0201, 0.0071), b, params)[2] == q[2]
+    # ... while a target farther out is pursued, turning the plate.
+    assert abs(pp.travel_rollout(q, (-0.034, 0.011), b, params)[2]
+               - q[2]) > math.radians(1.0)
+
+
 def test_no_finishing_pulse_takes_the_pad_off_the_plate():
     params = pp.PrecisePlannerParams().validate()
     b = pp.belief(params)
@@ -438,6 +475,32 @@ def test_the_finish_takes_a_pulse_that_itself_brings_the_pose_nearer():
                                     goal, params)
     assert ends[True] < pp.FINISH_GAIN * here / 10
     assert ends[False] > 5 * ends[True]
+
+
+def test_the_finish_never_takes_a_pulse_predicted_to_end_farther():
+    # Of the nearly best pulses the finish used to take the longest even
+    # when the model said it ends farther from the goal than stopping:
+    # short zero-torque pulses, each a little worse, ratcheted a bench
+    # run's finger 2.6 mm out past the goal.  Around a goal 24 mm out,
+    # with three fits, every pulse taken is predicted to end nearer.
+    plate = get_plate(3)
+    goal = (-0.01474, 0.01878, math.radians(89.9))
+    params = pp.PrecisePlannerParams().validate()
+    rng = np.random.default_rng(1)
+    taken = 0
+    for x in [(-0.0025, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0),
+              (0.0015, -0.001, 0.1, 0.0, 0.0)]:
+        b = pp.belief(params, x)
+        for _ in range(60):
+            r, a = rng.uniform(0.0, 0.005), rng.uniform(0.0, 2 * math.pi)
+            q = (goal[0] + r * math.cos(a), goal[1] + r * math.sin(a),
+                 goal[2] + math.radians(rng.uniform(-1.5, 1.5)))
+            theta, _, cost, here = pp.finish_pulse(q, goal, b, params,
+                                                   plate)
+            if theta is not None:
+                taken += 1
+                assert cost < here
+    assert taken > 100
 
 
 def _stage_one(params, q, goal, truth_x, angles=None):

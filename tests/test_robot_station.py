@@ -67,10 +67,11 @@ def test_robot_station_reaches_the_goal_like_the_planar_one(runs):
     for a, b in zip(robot.stages, planar.stages):
         assert a["pulses"] == b["pulses"]
         assert -0.01 <= a["t_s"] - b["t_s"] <= 0.3
-    assert abs(robot.final_error_mm - planar.final_error_mm) < 0.1
     # (Stage 2 re-plans its aim from the measured angle, which feeds a
     # difference back: 0.02 deg at its 3rd pulse grows to 0.2 deg by its
-    # last, with the same decisions.)
+    # last, with the same decisions; its aim, planned for the angle the
+    # model's travel arrives at, moves with it: 0.14 mm at the end.)
+    assert abs(robot.final_error_mm - planar.final_error_mm) < 0.2
     assert abs(robot.final_error_deg - planar.final_error_deg) < 0.25
     # The finger on the plate where each stage began: within 0.5 mm, 0.5 deg.
     for a, b in zip(robot.stages, planar.stages):

@@ -144,6 +144,9 @@ class PrecisePlannerParams(BasePlannerParams):
             0: off) beside the centre of mass (:func:`centre_aim_point`)
             to be done within ``steer_share`` of the way, not within
             ``steer_radius`` (m) of the centre of mass.
+        travel_turn_iterations: stage 2 plans S for the angle at which the
+            model's own travel (:func:`travel_rollout`) arrives there, this
+            many fixed-point steps (0: for the present angle).
         stage_guard: a stage that has made this many pulses switches
             strategy (stage 1, this many more than :func:`centre_pulses`,
             hands over to stage 2, stage 2 goes direct,
@@ -204,6 +207,7 @@ class PrecisePlannerParams(BasePlannerParams):
     steer_offset: float = 0.005
     steer_share: float = 0.6
     steer_radius: float = 0.008
+    travel_turn_iterations: int = 2
 
     def validate(self) -> "PrecisePlannerParams":
         super().validate()
@@ -259,6 +263,8 @@ class PrecisePlannerParams(BasePlannerParams):
         check_range("steer_radius", self.steer_radius, 0.0, 0.1, "m")
         _check_int("stage_guard", self.stage_guard, 1,
                    self.max_stage_pulses)
+        _check_int("travel_turn_iterations", self.travel_turn_iterations,
+                   0, 10)
         return self
 
 
@@ -411,6 +417,44 @@ def turn_start(phi: float, goal, b: Belief, params: PrecisePlannerParams,
     return sx, sy
 
 
+def travel_rollout(q, target, b: Belief, params: PrecisePlannerParams,
+                   max_pulses: int = 40):
+    """The model's stage-2 travel from q to the finger position
+    ``target`` (x, y), m: pulses of ``pulse_duration`` with
+    :func:`ray_point` above the pressure centre, until within the landing's
+    reach, or once the pressure centre is as far out from the centre of
+    mass as the target's or a pulse no longer brings it nearer (the slide
+    only goes out: a target behind is not reached); returns the pose
+    landed there: (target, the angle reached)."""
+    q = tuple(float(v) for v in q)
+    reach = 1.2 * b.speed * params.pulse_duration
+    dist = math.hypot(q[0] - target[0], q[1] - target[1])
+    for _ in range(max_pulses):
+        if dist <= reach or math.hypot(*pressure_point(q, b)) >= math.hypot(
+                *pressure_point((target[0], target[1], q[2]), b)):
+            break
+        theta = aim_above(q, ray_point(q, target, b, params),
+                          b.model.pressure_centre)
+        after = roll(q, theta, params.pulse_duration, b, params)
+        nearer = math.hypot(after[0] - target[0], after[1] - target[1])
+        if nearer >= dist:
+            break
+        q, dist = after, nearer
+    return float(target[0]), float(target[1]), q[2]
+
+
+def travel_turn_start(q, goal, b: Belief, params: PrecisePlannerParams,
+                      plate: PlateSpec | None = None):
+    """Stage 2's aim S for the finger pose q: :func:`turn_start` for the
+    angle the plate will have there, the model's travel turning it on the
+    way (``travel_turn_iterations`` fixed-point steps from q's angle)."""
+    target = turn_start(q[2], goal, b, params, plate)
+    for _ in range(params.travel_turn_iterations):
+        phi = travel_rollout(q, target, b, params)[2]
+        target = turn_start(phi, goal, b, params, plate)
+    return target
+
+
 def ray_point(q, target, b: Belief, params: PrecisePlannerParams):
     """Stage 2's lookahead point (x, y), m, for the finger pose q heading
     for the finger position ``target``: on the ray from the centre of mass
@@ -549,6 +593,9 @@ def within(q, goal, position: float, angle: float) -> bool:
 #: A finishing pulse is worth its time when the model says it cuts the
 #: goal cost to this share (else the finish stops within the tolerance).
 FINISH_GAIN = 0.8
+#: ... and is taken at all (outside the tolerance) only when it cuts it to
+#: this share: pulses that each gain next to nothing wandered 20 pulses.
+FINISH_MIN_GAIN = 1.0
 
 
 def finish_pulse(q, goal, b: Belief, params: PrecisePlannerParams,
@@ -609,13 +656,17 @@ def finish_pulse(q, goal, b: Belief, params: PrecisePlannerParams,
         cost = goal_cost(after if greedy else
                          finish_rollout(after, goal, b, params), goal, params)
         scored.append((cost, duration, theta, cost + charge))
-    best_cost = min(item[0] for item in scored)
-    if best_cost >= here:
+    # Only a pulse the model says ends nearer than stopping here
+    # (``FINISH_MIN_GAIN``): of the
+    # nearly best (charged for the gripper's turn to the angle), the
+    # longest (fewer pulses, less time).  (With any nearly best one, short
+    # zero-torque pulses each a little worse ratcheted the finger out
+    # 2-3 mm past the goal.)
+    better = [item for item in scored if item[0] < FINISH_MIN_GAIN * here]
+    if not better:
         return None, None, here, here
-    # Of the nearly best (charged for the gripper's turn to the angle),
-    # the longest pulse (fewer pulses, less time).
-    best_charged = min(item[3] for item in scored)
-    near = [item for item in scored if item[3] <= best_charged + 0.5]
+    best_charged = min(item[3] for item in better)
+    near = [item for item in better if item[3] <= best_charged + 0.5]
     cost, duration, theta, _ = max(near, key=lambda item: (item[1],
                                                            -item[3]))
     return clamp_angle(theta, params), duration, cost, here
@@ -859,7 +910,7 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
                         plate.pad_margin(q, params.model.pad_radius)) < 0):
                 memory = _enter(memory, Stage.ORIENTATION, t)
                 continue
-            target = turn_start(q[2], goal, b, params, plate)
+            target = travel_turn_start(q, goal, b, params, plate)
             dist = math.hypot(q[0] - target[0], q[1] - target[1])
             if not memory.direct and (memory.stage_pulses >=
                                       params.stage_guard or (
