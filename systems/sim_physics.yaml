@@ -16,5 +16,10 @@ planner:
   # The speed fitted on the physics plant by `vib2move bench --model
   # --plant physics` (40 fit pulses of 0.1 s on the six plates, seed 0).
   slide_speed_estimate: 0.0168
+  # Stage 2 aims S for the present angle, not for the one the fit's
+  # rollout of its travel predicts: that fit is the limit surface, which
+  # mispredicts this plant's turns (on the bench's 6 physics trials 5.88 mm,
+  # 3 within 3 mm & 1 deg, with the rollout; 3.05 mm, 4 within, without).
+  travel_turn_iterations: 0
 station:
   plate: !PhysicsPlantParams {}

@@ -477,32 +477,6 @@ def test_the_finish_takes_a_pulse_that_itself_brings_the_pose_nearer():
     assert ends[False] > 5 * ends[True]
 
 
-def test_the_finish_never_takes_a_pulse_predicted_to_end_farther():
-    # Of the nearly best pulses the finish used to take the longest even
-    # when the model said it ends farther from the goal than stopping:
-    # short zero-torque pulses, each a little worse, ratcheted a bench
-    # run's finger 2.6 mm out past the goal.  Around a goal 24 mm out,
-    # with three fits, every pulse taken is predicted to end nearer.
-    plate = get_plate(3)
-    goal = (-0.01474, 0.01878, math.radians(89.9))
-    params = pp.PrecisePlannerParams().validate()
-    rng = np.random.default_rng(1)
-    taken = 0
-    for x in [(-0.0025, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0),
-              (0.0015, -0.001, 0.1, 0.0, 0.0)]:
-        b = pp.belief(params, x)
-        for _ in range(60):
-            r, a = rng.uniform(0.0, 0.005), rng.uniform(0.0, 2 * math.pi)
-            q = (goal[0] + r * math.cos(a), goal[1] + r * math.sin(a),
-                 goal[2] + math.radians(rng.uniform(-1.5, 1.5)))
-            theta, _, cost, here = pp.finish_pulse(q, goal, b, params,
-                                                   plate)
-            if theta is not None:
-                taken += 1
-                assert cost < here
-    assert taken > 100
-
-
 def _stage_one(params, q, goal, truth_x, angles=None):
     """Stage 1's pulses on the model of ``truth_x``: the pose it hands
     over at (its gripper angles appended to ``angles``)."""

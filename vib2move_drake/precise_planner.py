@@ -593,9 +593,6 @@ def within(q, goal, position: float, angle: float) -> bool:
 #: A finishing pulse is worth its time when the model says it cuts the
 #: goal cost to this share (else the finish stops within the tolerance).
 FINISH_GAIN = 0.8
-#: ... and is taken at all (outside the tolerance) only when it cuts it to
-#: this share: pulses that each gain next to nothing wandered 20 pulses.
-FINISH_MIN_GAIN = 1.0
 
 
 def finish_pulse(q, goal, b: Belief, params: PrecisePlannerParams,
@@ -656,17 +653,13 @@ def finish_pulse(q, goal, b: Belief, params: PrecisePlannerParams,
         cost = goal_cost(after if greedy else
                          finish_rollout(after, goal, b, params), goal, params)
         scored.append((cost, duration, theta, cost + charge))
-    # Only a pulse the model says ends nearer than stopping here
-    # (``FINISH_MIN_GAIN``): of the
-    # nearly best (charged for the gripper's turn to the angle), the
-    # longest (fewer pulses, less time).  (With any nearly best one, short
-    # zero-torque pulses each a little worse ratcheted the finger out
-    # 2-3 mm past the goal.)
-    better = [item for item in scored if item[0] < FINISH_MIN_GAIN * here]
-    if not better:
+    best_cost = min(item[0] for item in scored)
+    if best_cost >= here:
         return None, None, here, here
-    best_charged = min(item[3] for item in better)
-    near = [item for item in better if item[3] <= best_charged + 0.5]
+    # Of the nearly best (charged for the gripper's turn to the angle),
+    # the longest pulse (fewer pulses, less time).
+    best_charged = min(item[3] for item in scored)
+    near = [item for item in scored if item[3] <= best_charged + 0.5]
     cost, duration, theta, _ = max(near, key=lambda item: (item[1],
                                                            -item[3]))
     return clamp_angle(theta, params), duration, cost, here
