@@ -571,3 +571,76 @@ def test_turn_pulses_shrink_after_an_overshoot(monkeypatch):
     swinging, out = _stage_three(params, start, goal, truth)
     assert min(abs(v) for v in swinging) > math.radians(15.0)
     assert math.hypot(out[0], out[1]) > 0.055
+
+
+def _pursuit_records(seed, truth, params, noise, step=0.002):
+    """Pulses as stage 2 makes them: each angle chosen from the *measured*
+    pose (a zig-zag about the hanging angle, then aiming at the goal's ray
+    4 mm ahead, by the nominal model), the plate moving by ``truth``,
+    every observation with white ``noise`` (m, m, rad std)."""
+    nominal = pp.belief(params)
+    centre = nominal.model.pressure_centre
+    rng = np.random.default_rng(seed)
+    records, q, zig = [], (0.001, -0.004, 0.3), 1
+    seen = tuple(np.array(q) + rng.normal(0.0, noise))
+    for k in range(26):
+        if k < 8:
+            theta = pp.hang_angle(seen, centre) + zig * math.radians(10)
+            zig = -zig
+        else:
+            theta = pp.aim_above(seen, (0.0, seen[1] + 0.004), centre)
+        q = estimation.pulse_end(q, theta, 0.1, truth.model, truth.speed,
+                                 step)
+        end = tuple(np.array(q) + rng.normal(0.0, noise))
+        records.append(estimation.PulseRecord(seen, theta, 0.1, end))
+        seen = end
+    return records
+
+
+def test_fitting_the_poses_too_removes_the_measured_starts_bias():
+    # 1 mm / 0.5 deg an image, two images an observation (the bench's
+    # white noise): rolled out from measured starts, the pressure-centre
+    # offset comes out biased towards the angles' own noise; with the
+    # poses estimated too it does not.
+    params = pp.PrecisePlannerParams().validate()
+    truth_x = np.array([0.0018, 0.0, math.log(0.92), 0.0, 0.0])
+    truth = pp.belief(params, truth_x)
+    noise = np.array([0.001, 0.001, math.radians(0.5)]) / math.sqrt(2)
+    weights = pp.fit_weights(params)
+    old, joint = [], []
+    for seed in range(6):
+        records = _pursuit_records(seed, truth, params, noise)
+        x = estimation.fit(records, params.model, 0.02, None, weights)
+        xj, poses = estimation.fit_with_poses(records, params.model, 0.02,
+                                              None, weights)
+        old.append(math.hypot(*(x[:2] - truth_x[:2])))
+        joint.append(math.hypot(*(xj[:2] - truth_x[:2])))
+        assert poses.shape == (len(records) + 1, 3)
+    assert np.mean(old) > 0.0006
+    assert np.mean(joint) < 0.5 * np.mean(old)
+    assert np.mean(joint) < 0.0005
+
+
+def test_fitting_the_poses_without_noise_finds_the_plate_and_the_poses():
+    params = pp.PrecisePlannerParams().validate()
+    truth_x = np.array([0.0012, -0.0008, math.log(1.1), math.log(0.95),
+                        0.0])
+    truth = pp.belief(params, truth_x)
+    # (The pulses rolled out with the fit's own time step.)
+    records = _pursuit_records(0, truth, params, np.zeros(3),
+                               pp.fit_weights(params).step)
+    x, poses = estimation.fit_with_poses(
+        records, params.model, params.slide_speed_estimate, None,
+        pp.fit_weights(params), free=[True, True, True, True, False])
+    assert x[:2] == pytest.approx(truth_x[:2], abs=1e-4)
+    assert math.exp(x[2]) == pytest.approx(1.1, rel=0.02)
+    assert math.exp(x[3]) == pytest.approx(0.95, rel=0.01)
+    measured = [records[0].start] + [r.end for r in records]
+    measured = np.array(measured)
+    assert poses[:, :2] == pytest.approx(measured[:, :2], abs=5e-5)
+    assert poses[:, 2] == pytest.approx(measured[:, 2], abs=3e-4)
+    # Only the last pulses' poses are unknowns beyond the window.
+    _, recent = estimation.fit_with_poses(
+        records, params.model, params.slide_speed_estimate, None,
+        pp.fit_weights(params), window=5)
+    assert recent.shape == (6, 3)

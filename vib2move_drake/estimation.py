@@ -194,3 +194,131 @@ def covariance(records, base, speed, x, weights=None) -> np.ndarray:
         jac[:, i] = (_residuals(records, base, speed, xp, weights)
                      - r0) / eps[i]
     return np.linalg.inv(jac.T @ jac + np.diag(1.0 / prior ** 2))
+
+
+def observed_poses(records):
+    """The distinct observed poses of ``records`` (a pulse's end is the
+    next one's start when they are the same observation), shape (m, 3),
+    and per pulse the indices of its start and end among them."""
+    index, poses, pairs = {}, [], []
+    for r in records:
+        ends = []
+        for q in (tuple(r.start), tuple(r.end)):
+            if q not in index:
+                index[q] = len(poses)
+                poses.append(q)
+            ends.append(index[q])
+        pairs.append(tuple(ends))
+    return np.array(poses, dtype=float), pairs
+
+
+def _pose_difference(a, b) -> np.ndarray:
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    d[2] = math.remainder(d[2], 2.0 * math.pi)
+    return d
+
+
+def fit_with_poses(records, base: LimitSurfaceParams, speed: float,
+                   x0=None, weights: FitWeights | None = None, free=None,
+                   model_sigma=(0.0003, math.radians(0.3)),
+                   window: int = 30, guess=None):
+    """:func:`fit` with the true poses of the last ``window`` pulses
+    estimated too: (x, poses).
+
+    :func:`fit` rolls each pulse out from its *measured* start, so a start's
+    camera error enters the predicted turn like a pressure-centre offset
+    (1 mm beside the line to the centre of mass is a 1 mm offset); and the
+    planner chose the pulse's angle from that same measurement.  Here each
+    observed pose p_j of the last ``window`` pulses is an unknown beside x,
+    with residuals: its measurement, (z_j - p_j) / (``weights``
+    position_sigma, angle_sigma); each of those pulses' model end,
+    (rollout(p_start; x) - p_end) / ``model_sigma`` (m, rad: the model's
+    own error over a pulse), weighted by ``weights.forgetting`` as in
+    :func:`fit`; the older pulses' residuals of :func:`fit`; and x's prior.
+    Gauss-Newton from ``x0`` and the measurements, x projected onto the
+    plausible box.  Poses are (x, y, phi) in the plate frame, m, m, rad;
+    the returned ones, shape (m, 3), in the order of :func:`observed_poses` (the
+    last pulse's end last).  ``guess``: a mapping from a measured pose
+    (tuple) to an earlier estimate of it, the poses' start."""
+    weights = weights or FitWeights()
+    x = np.zeros(SIZE) if x0 is None else np.array(x0, dtype=float)
+    free = np.ones(SIZE, bool) if free is None else np.asarray(free, bool)
+    lower = np.asarray(weights.lower, dtype=float)
+    upper = np.asarray(weights.upper, dtype=float)
+    x = np.clip(x, lower, upper)
+    records = list(records)
+    split = max(0, len(records) - int(window))
+    older, recent = records[:split], records[split:]
+    measured, pairs = observed_poses(recent)
+    poses = measured.copy()
+    for j, z in enumerate(measured):
+        poses[j] = (guess or {}).get(tuple(z), z)
+    if not records:
+        return x, poses
+    index = np.flatnonzero(free)
+    k, m, n = index.size, len(poses), len(records)
+    meas_sigma = np.array([weights.position_sigma, weights.position_sigma,
+                           weights.angle_sigma])
+    pulse_sigma = np.array([model_sigma[0], model_sigma[0], model_sigma[1]])
+    scale = np.sqrt(record_weights(n, weights))
+    prior = np.asarray(weights.prior, dtype=float)[index]
+    eps_x = np.array([1e-5, 1e-5, 1e-4, 1e-4, 1e-4])
+    eps_q = np.array([1e-5, 1e-5, 1e-4])
+    limit_x = np.array([0.002, 0.002, 0.3, 0.3, 0.3])[index]
+    limit_q = np.array([0.002, 0.002, 0.05])
+
+    def ends(xv, starts):
+        """Each pulse's model end from ``starts`` (one per pulse)."""
+        model, v = estimated_model(base, xv), estimated_speed(speed, xv)
+        return [np.array(pulse_end(q, r.theta, r.duration, model, v,
+                                   weights.step)) for q, r in
+                zip(starts, records)]
+
+    for _ in range(weights.iterations):
+        starts = [r.start for r in older] + [poses[a] for a, _ in pairs]
+        targets = [r.end for r in older] + [poses[b] for _, b in pairs]
+        sigma = [meas_sigma] * len(older) + [pulse_sigma] * len(recent)
+        base_ends = ends(x, starts)
+        jac = np.zeros((3 * m + 3 * n + k, k + 3 * m))
+        res = np.zeros(jac.shape[0])
+        for j in range(m):
+            res[3 * j:3 * j + 3] = _pose_difference(poses[j], measured[j]) \
+                / meas_sigma
+            jac[3 * j:3 * j + 3, k + 3 * j:k + 3 * j + 3] = np.diag(
+                1.0 / meas_sigma)
+        rows = slice(3 * m, 3 * m + 3 * n)
+        w = np.concatenate([scale[i] / sigma[i] for i in range(n)])
+        res[rows] = w * np.concatenate([_pose_difference(e, t) for e, t in
+                                        zip(base_ends, targets)])
+        for col, p in enumerate(index):
+            xp = x.copy()
+            xp[p] += eps_x[p]
+            jac[rows, col] = w * np.concatenate([
+                _pose_difference(e, e0) for e, e0 in
+                zip(ends(xp, starts), base_ends)]) / eps_x[p]
+        model, v = estimated_model(base, x), estimated_speed(speed, x)
+        for i, (a, b) in enumerate(pairs):
+            row, r = 3 * m + 3 * (split + i), recent[i]
+            wi = w[row - 3 * m:row - 3 * m + 3]
+            for c in range(3):
+                q0 = poses[a].copy()
+                q0[c] += eps_q[c]
+                end = pulse_end(q0, r.theta, r.duration, model, v,
+                                weights.step)
+                jac[row:row + 3, k + 3 * a + c] += wi * _pose_difference(
+                    end, base_ends[split + i]) / eps_q[c]
+            jac[row:row + 3, k + 3 * b:k + 3 * b + 3] -= np.diag(wi)
+        res[-k:] = x[index] / prior
+        jac[-k:, :k] = np.diag(1.0 / prior)
+        step = -np.linalg.solve(jac.T @ jac, jac.T @ res)
+        dx, dq = step[:k], step[k:].reshape(m, 3)
+        shrink = min(1.0, float(np.min(limit_x / np.maximum(
+            np.abs(dx), 1e-15))), float(np.min(limit_q / np.maximum(
+                np.abs(dq), 1e-15))))
+        x[index] += shrink * dx
+        x = np.clip(x, lower, upper)
+        poses += shrink * dq
+        if np.all(np.abs(dx) < 1e-2 * limit_x) and np.all(
+                np.abs(dq) < 1e-2 * limit_q):
+            break
+    return x, poses

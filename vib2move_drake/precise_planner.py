@@ -103,6 +103,13 @@ class PrecisePlannerParams(BasePlannerParams):
             +-this per axis, m; rc_scale_min, rc_scale_max: and the r c
             scale in this range (the physically plausible box).
         forgetting: the fit weighs pulse i of n by forgetting^(n-1-i).
+        fit_poses: the fit estimates the true poses of the last
+            ``fit_window`` pulses beside the parameters
+            (:func:`~vib2move_drake.estimation.fit_with_poses`), the
+            model's error over one pulse taken as ``model_position_sigma``
+            (m) and ``model_angle_sigma`` (rad); else it rolls every pulse
+            out from its measured start (:func:`~vib2move_drake.estimation.fit`),
+            which the camera's white noise biases.
         travel_pulse: stages 1 and 2 use pulses up to this long while far
             from their aim, s.
         travel_rotation_weight: stage 2's one-pulse model-predictive
@@ -208,6 +215,10 @@ class PrecisePlannerParams(BasePlannerParams):
     steer_share: float = 0.6
     steer_radius: float = 0.008
     travel_turn_iterations: int = 2
+    fit_poses: bool = True
+    model_position_sigma: float = 0.0003
+    model_angle_sigma: float = math.radians(0.3)
+    fit_window: int = 30
 
     def validate(self) -> "PrecisePlannerParams":
         super().validate()
@@ -265,6 +276,11 @@ class PrecisePlannerParams(BasePlannerParams):
                    self.max_stage_pulses)
         _check_int("travel_turn_iterations", self.travel_turn_iterations,
                    0, 10)
+        check_range("model_position_sigma", self.model_position_sigma,
+                    1e-6, 0.01, "m")
+        check_range("model_angle_sigma", self.model_angle_sigma, 1e-6, 0.2,
+                    "rad")
+        _check_int("fit_window", self.fit_window, 1, self.max_stage_pulses)
         return self
 
 
@@ -821,6 +837,7 @@ class PreciseMemory:
     pending: tuple = ()              # (start q_r, theta) of the last pulse
     pulse_start: float = 0.0
     records: tuple = ()              # estimation.PulseRecord, every pulse
+    fitted: tuple = ()               # (measured, fitted pose) pairs
     estimate: tuple = (0.0,) * estimation.SIZE
     zig: int = 1
     probed: int = 0                  # stage 2's probe pulses made
@@ -1197,9 +1214,23 @@ def _observed(memory, t, q_e, plate, goal, params):
         estimate = memory.estimate
         if params.estimate:
             free = [True] * 4 + [bool(params.fit_anisotropy)]
-            estimate = tuple(float(v) for v in estimation.fit(
-                list(records), params.model, params.slide_speed_estimate,
-                estimate, fit_weights(params), free=free))
+            if params.fit_poses:
+                estimate, poses = estimation.fit_with_poses(
+                    list(records), params.model, params.slide_speed_estimate,
+                    estimate, fit_weights(params), free=free,
+                    model_sigma=(params.model_position_sigma,
+                                 params.model_angle_sigma),
+                    window=params.fit_window, guess=dict(memory.fitted))
+                measured, _ = estimation.observed_poses(
+                    records[-params.fit_window:])
+                memory = dataclasses.replace(memory, fitted=tuple(
+                    (tuple(z), tuple(float(v) for v in q))
+                    for z, q in zip(measured, poses)))
+            else:
+                estimate = estimation.fit(
+                    list(records), params.model, params.slide_speed_estimate,
+                    estimate, fit_weights(params), free=free)
+            estimate = tuple(float(v) for v in estimate)
         memory = dataclasses.replace(memory, records=records,
                                      estimate=estimate, pending=())
         if memory.stage == Stage.GOAL and params.trim_gain > 0:
