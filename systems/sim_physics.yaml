@@ -21,9 +21,10 @@ planner:
   # mispredicts this plant's turns (on the bench's 6 physics trials 5.88 mm,
   # 3 within 3 mm & 1 deg, with the rollout; 3.05 mm, 4 within, without).
   travel_turn_iterations: 0
-  # The fit rolls each pulse out from its measured start, as when the
-  # figures above were measured (fitting the poses too is not yet measured
-  # on this plant).
+  # The fit rolls each pulse out from its measured start: fitting the
+  # observations' poses too trusts the limit surface's pulse ends to 0.3 mm,
+  # which this plant's are not (the bench's 6 physics trials 10.04 mm, 2
+  # within 3 mm & 1 deg, plate 3 41 mm off, with it).
   fit_poses: false
 station:
   plate: !PhysicsPlantParams {}
