@@ -577,11 +577,13 @@ def _pursuit_records(seed, truth, params, noise, step=0.002):
     """Pulses as stage 2 makes them: each angle chosen from the *measured*
     pose (a zig-zag about the hanging angle, then aiming at the goal's ray
     4 mm ahead, by the nominal model), the plate moving by ``truth``,
-    every observation with white ``noise`` (m, m, rad std)."""
+    every observation with white ``noise`` (m, m, rad std).  Returns the
+    records and the true poses (the start's first)."""
     nominal = pp.belief(params)
     centre = nominal.model.pressure_centre
     rng = np.random.default_rng(seed)
     records, q, zig = [], (0.001, -0.004, 0.3), 1
+    true_poses = [q]
     seen = tuple(np.array(q) + rng.normal(0.0, noise))
     for k in range(26):
         if k < 8:
@@ -593,8 +595,9 @@ def _pursuit_records(seed, truth, params, noise, step=0.002):
                                  step)
         end = tuple(np.array(q) + rng.normal(0.0, noise))
         records.append(estimation.PulseRecord(seen, theta, 0.1, end))
+        true_poses.append(q)
         seen = end
-    return records
+    return records, np.array(true_poses)
 
 
 def test_fitting_the_poses_too_removes_the_measured_starts_bias():
@@ -609,7 +612,7 @@ def test_fitting_the_poses_too_removes_the_measured_starts_bias():
     weights = pp.fit_weights(params)
     old, joint = [], []
     for seed in range(6):
-        records = _pursuit_records(seed, truth, params, noise)
+        records, _ = _pursuit_records(seed, truth, params, noise)
         x = estimation.fit(records, params.model, 0.02, None, weights)
         xj, poses = estimation.fit_with_poses(records, params.model, 0.02,
                                               None, weights)
@@ -627,8 +630,8 @@ def test_fitting_the_poses_without_noise_finds_the_plate_and_the_poses():
                         0.0])
     truth = pp.belief(params, truth_x)
     # (The pulses rolled out with the fit's own time step.)
-    records = _pursuit_records(0, truth, params, np.zeros(3),
-                               pp.fit_weights(params).step)
+    records, _ = _pursuit_records(0, truth, params, np.zeros(3),
+                                  pp.fit_weights(params).step)
     x, poses = estimation.fit_with_poses(
         records, params.model, params.slide_speed_estimate, None,
         pp.fit_weights(params), free=[True, True, True, True, False])
@@ -644,3 +647,32 @@ def test_fitting_the_poses_without_noise_finds_the_plate_and_the_poses():
         records, params.model, params.slide_speed_estimate, None,
         pp.fit_weights(params), window=5)
     assert recent.shape == (6, 3)
+
+
+def test_decisions_use_the_fitted_pose_which_is_nearer_the_truth():
+    # The fit's estimate of the present pose combines its images with the
+    # pulses before it through the model: nearer the true pose than the
+    # averaged images, on stage-2-like pulses with the bench's white noise.
+    params = pp.PrecisePlannerParams().validate()
+    truth = pp.belief(params, [0.0018, 0.0, math.log(0.92), 0.0, 0.0])
+    noise = np.array([0.001, 0.001, math.radians(0.5)]) / math.sqrt(2)
+    measured_error, fitted_error = [], []
+    for seed in range(6):
+        records, true_poses = _pursuit_records(seed, truth, params, noise)
+        memory = pp.PreciseMemory(records=tuple(records[:-1]),
+                                  pending=(records[-1].start,
+                                           records[-1].theta,
+                                           records[-1].duration),
+                                  last_q_r=records[-1].start,
+                                  stage=int(pp.Stage.GOAL))
+        memory = pp._observed(
+            dataclasses.replace(memory, frames=(records[-1].end,)), 10.0,
+            (0.0, 0.0, 0.0), get_plate(1), (0.0, 0.06, 0.3), params)
+        q = memory.last_q_r   # the next pulse's recorded start: measured
+        assert q == pytest.approx(records[-1].end, abs=1e-12)
+        fitted = pp.decision_pose(memory, q, params)
+        measured_error.append(math.dist(q[:2], true_poses[-1][:2]))
+        fitted_error.append(math.dist(fitted[:2], true_poses[-1][:2]))
+        off = dataclasses.replace(params, decide_on_fit=False)
+        assert pp.decision_pose(memory, q, off) == q
+    assert np.mean(fitted_error) < 0.6 * np.mean(measured_error)

@@ -110,6 +110,8 @@ class PrecisePlannerParams(BasePlannerParams):
             (m) and ``model_angle_sigma`` (rad); else it rolls every pulse
             out from its measured start (:func:`~vib2move_drake.estimation.fit`),
             which the camera's white noise biases.
+        decide_on_fit: with ``fit_poses``, the decisions use the fit's
+            estimate of the present pose (:func:`decision_pose`).
         travel_pulse: stages 1 and 2 use pulses up to this long while far
             from their aim, s.
         travel_rotation_weight: stage 2's one-pulse model-predictive
@@ -219,6 +221,7 @@ class PrecisePlannerParams(BasePlannerParams):
     model_position_sigma: float = 0.0003
     model_angle_sigma: float = math.radians(0.3)
     fit_window: int = 30
+    decide_on_fit: bool = True
 
     def validate(self) -> "PrecisePlannerParams":
         super().validate()
@@ -1224,8 +1227,8 @@ def _observed(memory, t, q_e, plate, goal, params):
                 measured, _ = estimation.observed_poses(
                     records[-params.fit_window:])
                 memory = dataclasses.replace(memory, fitted=tuple(
-                    (tuple(z), tuple(float(v) for v in q))
-                    for z, q in zip(measured, poses)))
+                    (tuple(z), tuple(float(v) for v in p))
+                    for z, p in zip(measured, poses)))
             else:
                 estimate = estimation.fit(
                     list(records), params.model, params.slide_speed_estimate,
@@ -1242,7 +1245,19 @@ def _observed(memory, t, q_e, plate, goal, params):
             f"{memory.stage_pulses} pulses, {_describe(q, goal)} from the "
             f"goal"))
     memory = dataclasses.replace(memory, last_q_r=q, frames=())
-    return decide(memory, t, q, float(q_e[2]), plate, goal, params)
+    return decide(memory, t, decision_pose(memory, q, params),
+                  float(q_e[2]), plate, goal, params)
+
+
+def decision_pose(memory: PreciseMemory, q, params: PrecisePlannerParams):
+    """The pose the decisions use for the averaged observation ``q``
+    (q_r: m, m, rad): with ``fit_poses`` and ``decide_on_fit``, the fit's
+    estimate of it (the measurement combined with the pulses before it
+    through the model), else ``q``.  (``last_q_r`` stays the measurement:
+    it is the next pulse's recorded start.)"""
+    if params.fit_poses and params.decide_on_fit and memory.fitted:
+        return dict(memory.fitted).get(tuple(q), tuple(q))
+    return tuple(q)
 
 
 def frames_needed(memory: PreciseMemory, goal,
