@@ -614,7 +614,7 @@ def test_fitting_the_poses_too_removes_the_measured_starts_bias():
     for seed in range(6):
         records, _ = _pursuit_records(seed, truth, params, noise)
         x = estimation.fit(records, params.model, 0.02, None, weights)
-        xj, poses = estimation.fit_with_poses(records, params.model, 0.02,
+        xj, _, poses = estimation.fit_with_poses(records, params.model, 0.02,
                                               None, weights)
         old.append(math.hypot(*(x[:2] - truth_x[:2])))
         joint.append(math.hypot(*(xj[:2] - truth_x[:2])))
@@ -632,7 +632,7 @@ def test_fitting_the_poses_without_noise_finds_the_plate_and_the_poses():
     # (The pulses rolled out with the fit's own time step.)
     records, _ = _pursuit_records(0, truth, params, np.zeros(3),
                                   pp.fit_weights(params).step)
-    x, poses = estimation.fit_with_poses(
+    x, _, poses = estimation.fit_with_poses(
         records, params.model, params.slide_speed_estimate, None,
         pp.fit_weights(params), free=[True, True, True, True, False])
     assert x[:2] == pytest.approx(truth_x[:2], abs=1e-4)
@@ -643,7 +643,7 @@ def test_fitting_the_poses_without_noise_finds_the_plate_and_the_poses():
     assert poses[:, :2] == pytest.approx(measured[:, :2], abs=5e-5)
     assert poses[:, 2] == pytest.approx(measured[:, 2], abs=3e-4)
     # Only the last pulses' poses are unknowns beyond the window.
-    _, recent = estimation.fit_with_poses(
+    _, _, recent = estimation.fit_with_poses(
         records, params.model, params.slide_speed_estimate, None,
         pp.fit_weights(params), window=5)
     assert recent.shape == (6, 3)

@@ -223,7 +223,7 @@ def fit_with_poses(records, base: LimitSurfaceParams, speed: float,
                    model_sigma=(0.0003, math.radians(0.3)),
                    window: int = 30, guess=None):
     """:func:`fit` with the true poses of the last ``window`` pulses
-    estimated too: (x, poses).
+    estimated too: (x, measured, estimated).
 
     :func:`fit` rolls each pulse out from its *measured* start, so a start's
     camera error enters the predicted turn like a pressure-centre offset
@@ -236,10 +236,11 @@ def fit_with_poses(records, base: LimitSurfaceParams, speed: float,
     own error over a pulse), weighted by ``weights.forgetting`` as in
     :func:`fit`; the older pulses' residuals of :func:`fit`; and x's prior.
     Gauss-Newton from ``x0`` and the measurements, x projected onto the
-    plausible box.  Poses are (x, y, phi) in the plate frame, m, m, rad;
-    the returned ones, shape (m, 3), in the order of :func:`observed_poses` (the
-    last pulse's end last).  ``guess``: a mapping from a measured pose
-    (tuple) to an earlier estimate of it, the poses' start."""
+    plausible box.  Poses are (x, y, phi) in the plate frame, m, m, rad:
+    ``measured`` and ``estimated``, shape (m, 3) each, row by row the same
+    observation, in the order of :func:`observed_poses` (the last pulse's
+    end last).  ``guess``: a mapping from a measured pose (tuple) to an
+    earlier estimate of it, where the estimates start."""
     weights = weights or FitWeights()
     x = np.zeros(SIZE) if x0 is None else np.array(x0, dtype=float)
     free = np.ones(SIZE, bool) if free is None else np.asarray(free, bool)
@@ -250,11 +251,11 @@ def fit_with_poses(records, base: LimitSurfaceParams, speed: float,
     split = max(0, len(records) - int(window))
     older, recent = records[:split], records[split:]
     measured, pairs = observed_poses(recent)
-    poses = measured.copy()
-    for j, z in enumerate(measured):
-        poses[j] = (guess or {}).get(tuple(z), z)
+    guess = guess or {}
+    poses = np.array([guess.get(tuple(z), z) for z in measured],
+                     dtype=float).reshape(-1, 3)
     if not records:
-        return x, poses
+        return x, measured, poses
     index = np.flatnonzero(free)
     k, m, n = index.size, len(poses), len(records)
     meas_sigma = np.array([weights.position_sigma, weights.position_sigma,
@@ -321,4 +322,4 @@ def fit_with_poses(records, base: LimitSurfaceParams, speed: float,
         if np.all(np.abs(dx) < 1e-2 * limit_x) and np.all(
                 np.abs(dq) < 1e-2 * limit_q):
             break
-    return x, poses
+    return x, measured, poses

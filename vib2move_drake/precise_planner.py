@@ -1218,14 +1218,12 @@ def _observed(memory, t, q_e, plate, goal, params):
         if params.estimate:
             free = [True] * 4 + [bool(params.fit_anisotropy)]
             if params.fit_poses:
-                estimate, poses = estimation.fit_with_poses(
+                estimate, measured, poses = estimation.fit_with_poses(
                     list(records), params.model, params.slide_speed_estimate,
                     estimate, fit_weights(params), free=free,
                     model_sigma=(params.model_position_sigma,
                                  params.model_angle_sigma),
                     window=params.fit_window, guess=dict(memory.fitted))
-                measured, _ = estimation.observed_poses(
-                    records[-params.fit_window:])
                 memory = dataclasses.replace(memory, fitted=tuple(
                     (tuple(z), tuple(float(v) for v in p))
                     for z, p in zip(measured, poses)))
