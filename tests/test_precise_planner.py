@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from vib2move_drake import estimation, limit_surface, precise_planner as pp
+from vib2move_drake import se2
 from vib2move_drake.controller import build_controller
 from vib2move_drake.controller import check_goal
 from vib2move_drake.planner import PlannerParams, hang_angle
@@ -647,6 +648,96 @@ def test_fitting_the_poses_without_noise_finds_the_plate_and_the_poses():
         records, params.model, params.slide_speed_estimate, None,
         pp.fit_weights(params), window=5)
     assert recent.shape == (6, 3)
+
+
+def _camera_records(seed, truth, params):
+    """Stage-2-like pulses (a zig-zag, a pursuit of the goal's ray) and
+    then stage-3-like turns (60 deg tilts), each angle chosen from the
+    measured pose, the plate moving by ``truth``, every observation seen
+    through the simulated camera's correlated error alone (seeded
+    :class:`PoseBias` on the plate's pose in P, the gripper at the origin
+    at the pulse's angle).  Returns the records (with the gripper poses)
+    and the true poses."""
+    centre = pp.belief(params).model.pressure_centre
+    bias = PoseBias(PoseSensorConfig(), seed)
+
+    def seen(q, theta):
+        gripper = (0.0, 0.0, theta)
+        q_o = se2.compose_inverse(gripper, q)
+        z = se2.relative(q_o + bias(q_o), gripper)
+        return tuple(float(v) for v in z), gripper
+
+    q, zig = (0.001, -0.004, 0.3), 1
+    z, gripper = seen(q, hang_angle(q, centre))
+    records, true_poses = [], [q]
+    for k in range(30):
+        if k < 8:
+            theta = hang_angle(z, centre) + zig * math.radians(10)
+            zig = -zig
+        elif k < 22:
+            theta = pp.aim_above(z, (0.0, z[1] + 0.004), centre)
+        else:
+            theta = hang_angle(z, centre) + math.radians(60)
+        duration = 0.1 if k < 22 else 0.25
+        q = estimation.pulse_end(q, theta, duration, truth.model,
+                                 truth.speed, 0.002)
+        end, at = seen(q, theta)
+        records.append(estimation.PulseRecord(z, theta, duration, end,
+                                              gripper, at))
+        true_poses.append(q)
+        z, gripper = end, at
+    return records, np.array(true_poses)
+
+
+def test_modelling_the_camera_bias_keeps_it_out_of_the_offset():
+    # The camera's correlated error moves every image of a place alike:
+    # taken for the finger's position, it shifts the pressure-centre
+    # offset the fit infers (the offset is the pressure centre's place
+    # less the finger's).  With the error an unknown of the fit, correlated
+    # as the camera's is, the offset comes out nearer the truth.
+    params = pp.PrecisePlannerParams().validate()
+    truth_x = np.array([0.0015, 0.001, math.log(0.92), 0.0, 0.0])
+    truth = pp.belief(params, truth_x)
+    weights = pp.fit_weights(params)
+    plain, modelled = [], []
+    for seed in range(8):
+        records, _ = _camera_records(seed, truth, params)
+        x, _, _ = estimation.fit_with_poses(records, params.model, 0.02,
+                                            None, weights)
+        xb, _, _ = estimation.fit_with_poses(
+            records, params.model, 0.02, None, weights,
+            camera=pp.camera_belief(params))
+        plain.append(math.hypot(*(x[:2] - truth_x[:2])))
+        modelled.append(math.hypot(*(xb[:2] - truth_x[:2])))
+    assert np.mean(plain) > 0.0003
+    assert np.mean(modelled) < 0.75 * np.mean(plain)
+    # Without the records' gripper poses there is no bias to model.
+    bare = [dataclasses.replace(r, start_gripper=(), end_gripper=())
+            for r in records]
+    assert estimation.fit_with_poses(
+        bare, params.model, 0.02, None, weights,
+        camera=pp.camera_belief(params))[0] == pytest.approx(x)
+
+
+def test_the_camera_bias_prior_correlates_nearby_poses_only():
+    camera = estimation.CameraBias()
+    grippers = [(0.0, 0.0, 0.2)] * 3
+    # Plate poses in P 1 mm and 100 mm apart: the first two share their
+    # error, the third's is its own.
+    measured = [se2.relative(q_o, g) for q_o, g in zip(
+        [(0.0, 0.0, 0.0), (0.001, 0.0, 0.0), (0.1, 0.0, 0.0)], grippers)]
+    jacobians, precision = estimation.bias_terms(measured, grippers,
+                                                 camera)
+    covariance = np.linalg.inv(precision)
+    sd = np.sqrt(np.diag(covariance))
+    assert sd[0] == pytest.approx(camera.position, rel=1e-6)
+    assert sd[2] == pytest.approx(camera.angle, rel=1e-6)
+    corr = covariance / np.outer(sd, sd)
+    assert corr[0, 3] > 0.95            # x at 1 mm apart
+    assert abs(corr[0, 6]) < 1e-3       # x at 100 mm apart
+    # q_r's angle is the gripper's less the plate's: an error of +1 on
+    # the plate's angle is -1 on q_r's.
+    assert jacobians[0][2, 2] == pytest.approx(-1.0)
 
 
 def test_decisions_use_the_fitted_pose_which_is_nearer_the_truth():

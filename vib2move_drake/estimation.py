@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from vib2move_drake import limit_surface
+from vib2move_drake import limit_surface, se2
 from vib2move_drake.limit_surface import LimitSurfaceParams
 from vib2move_drake.se2 import wrap_angle
 
@@ -43,11 +43,33 @@ SIZE = 5
 class PulseRecord:
     """One pulse as the planner saw it: the measured finger pose in the
     plate before and after (m, m, rad), the gripper angle during it (rad)
-    and its length (s)."""
+    and its length (s); optionally the gripper's pose q_e in P (m, m, rad)
+    when the start and the end were observed (for :class:`CameraBias`)."""
     start: tuple
     theta: float
     duration: float
     end: tuple
+    start_gripper: tuple = ()
+    end_gripper: tuple = ()
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraBias:
+    """What :func:`fit_with_poses` believes of the camera's correlated
+    error: an error b(q_o) on the measured plate pose q_o in P that is a
+    smooth random field of q_o, RMS ``position`` (m) on x and y and
+    ``angle`` (rad) on theta, with squared-exponential correlation
+    exp(-|s - s'|^2 / 2), s = (x / ``length``, y / ``length``, theta /
+    ``angle_length``) (m, m, rad).  Two images of nearby poses share it, so
+    averaging does not remove it; poses far apart in P have independent
+    errors."""
+    position: float = 0.0005
+    angle: float = math.radians(0.25)
+    length: float = 0.02
+    angle_length: float = 0.3
+    #: The share of each error's variance taken as independent per pose
+    #: (keeps the correlation matrix invertible).
+    jitter: float = 0.02
 
 
 @dataclasses.dataclass
@@ -212,6 +234,50 @@ def observed_poses(records):
     return np.array(poses, dtype=float), pairs
 
 
+def observed_grippers(records, measured):
+    """The gripper pose q_e (m, m, rad) when each of ``measured`` (the
+    rows of :func:`observed_poses`) was observed, or None where a record
+    lacks it."""
+    found = {}
+    for r in records:
+        for q, g in ((r.start, r.start_gripper), (r.end, r.end_gripper)):
+            if len(g) == 3:
+                found.setdefault(tuple(q), tuple(float(v) for v in g))
+    return [found.get(tuple(z)) for z in measured]
+
+
+def bias_terms(measured, grippers, camera: CameraBias):
+    """The camera error's part of :func:`fit_with_poses` for observations
+    ``measured`` (q_r, shape (m, 3)) seen with the gripper at ``grippers``
+    (q_e each): per observation the Jacobian (3, 3) of q_r = X_OE by the
+    error on q_o, and the error's prior precision (3 m, 3 m) in the order
+    (observation, component)."""
+    m = len(measured)
+    q_o = np.array([se2.compose_inverse(g, z) for g, z in
+                    zip(grippers, measured)], dtype=float).reshape(m, 3)
+    jacobians = []
+    eps = 1e-6
+    for g, qo, z in zip(grippers, q_o, measured):
+        jac = np.zeros((3, 3))
+        for c in range(3):
+            moved = qo.copy()
+            moved[c] += eps
+            jac[:, c] = _pose_difference(se2.relative(moved, g), z) / eps
+        jacobians.append(jac)
+    diff = q_o[:, None, :] - q_o[None, :, :]
+    diff[..., 2] = np.remainder(diff[..., 2] + math.pi, 2.0 * math.pi) - \
+        math.pi
+    diff /= np.array([camera.length, camera.length, camera.angle_length])
+    corr = np.exp(-0.5 * np.sum(diff ** 2, axis=-1))
+    corr = (1.0 - camera.jitter) * corr + camera.jitter * np.eye(m)
+    inv = np.linalg.inv(corr)
+    precision = np.zeros((3 * m, 3 * m))
+    for c, sigma in enumerate((camera.position, camera.position,
+                               camera.angle)):
+        precision[c::3, c::3] = inv / sigma ** 2
+    return jacobians, precision
+
+
 def _pose_difference(a, b) -> np.ndarray:
     d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
     d[2] = math.remainder(d[2], 2.0 * math.pi)
@@ -221,7 +287,8 @@ def _pose_difference(a, b) -> np.ndarray:
 def fit_with_poses(records, base: LimitSurfaceParams, speed: float,
                    x0=None, weights: FitWeights | None = None, free=None,
                    model_sigma=(0.0003, math.radians(0.3)),
-                   window: int = 30, guess=None):
+                   window: int = 30, guess=None,
+                   camera: CameraBias | None = None):
     """:func:`fit` with the true poses of the last ``window`` pulses
     estimated too: (x, measured, estimated).
 
@@ -240,7 +307,14 @@ def fit_with_poses(records, base: LimitSurfaceParams, speed: float,
     ``measured`` and ``estimated``, shape (m, 3) each, row by row the same
     observation, in the order of :func:`observed_poses` (the last pulse's
     end last).  ``guess``: a mapping from a measured pose (tuple) to an
-    earlier estimate of it, where the estimates start."""
+    earlier estimate of it, where the estimates start.
+
+    With ``camera``, each of those observations' camera error b_j on q_o
+    (:class:`CameraBias`) is an unknown too, with its correlated prior, and
+    its measurement residual is z_j - (p_j + J_j b_j): a bias shared by
+    nearby poses is then not taken for a pressure-centre offset (which
+    turns with the plate where the bias does not).  Needs the records'
+    gripper poses; without them, or without ``camera``, no bias."""
     weights = weights or FitWeights()
     x = np.zeros(SIZE) if x0 is None else np.array(x0, dtype=float)
     free = np.ones(SIZE, bool) if free is None else np.asarray(free, bool)
@@ -258,6 +332,12 @@ def fit_with_poses(records, base: LimitSurfaceParams, speed: float,
         return x, measured, poses
     index = np.flatnonzero(free)
     k, m, n = index.size, len(poses), len(records)
+    grippers = observed_grippers(recent, measured) if camera else []
+    with_bias = bool(grippers) and all(g is not None for g in grippers)
+    if with_bias:
+        bias_jac, bias_precision = bias_terms(measured, grippers, camera)
+    bias = np.zeros(3 * m)
+    extra = 3 * m if with_bias else 0
     meas_sigma = np.array([weights.position_sigma, weights.position_sigma,
                            weights.angle_sigma])
     pulse_sigma = np.array([model_sigma[0], model_sigma[0], model_sigma[1]])
@@ -280,13 +360,18 @@ def fit_with_poses(records, base: LimitSurfaceParams, speed: float,
         targets = [r.end for r in older] + [poses[b] for _, b in pairs]
         sigma = [meas_sigma] * len(older) + [pulse_sigma] * len(recent)
         base_ends = ends(x, starts)
-        jac = np.zeros((3 * m + 3 * n + k, k + 3 * m))
+        jac = np.zeros((3 * m + 3 * n + k, k + 3 * m + extra))
         res = np.zeros(jac.shape[0])
         for j in range(m):
-            res[3 * j:3 * j + 3] = _pose_difference(poses[j], measured[j]) \
+            seen = poses[j] + (bias_jac[j] @ bias[3 * j:3 * j + 3]
+                               if with_bias else 0.0)
+            res[3 * j:3 * j + 3] = _pose_difference(seen, measured[j]) \
                 / meas_sigma
             jac[3 * j:3 * j + 3, k + 3 * j:k + 3 * j + 3] = np.diag(
                 1.0 / meas_sigma)
+            if with_bias:
+                jac[3 * j:3 * j + 3, k + 3 * m + 3 * j:k + 3 * m + 3 * j
+                    + 3] = bias_jac[j] / meas_sigma[:, None]
         rows = slice(3 * m, 3 * m + 3 * n)
         w = np.concatenate([scale[i] / sigma[i] for i in range(n)])
         res[rows] = w * np.concatenate([_pose_difference(e, t) for e, t in
@@ -311,14 +396,20 @@ def fit_with_poses(records, base: LimitSurfaceParams, speed: float,
             jac[row:row + 3, k + 3 * b:k + 3 * b + 3] -= np.diag(wi)
         res[-k:] = x[index] / prior
         jac[-k:, :k] = np.diag(1.0 / prior)
-        step = -np.linalg.solve(jac.T @ jac, jac.T @ res)
-        dx, dq = step[:k], step[k:].reshape(m, 3)
+        normal, gradient = jac.T @ jac, jac.T @ res
+        if with_bias:
+            normal[k + 3 * m:, k + 3 * m:] += bias_precision
+            gradient[k + 3 * m:] += bias_precision @ bias
+        step = -np.linalg.solve(normal, gradient)
+        dx, dq = step[:k], step[k:k + 3 * m].reshape(m, 3)
         shrink = min(1.0, float(np.min(limit_x / np.maximum(
             np.abs(dx), 1e-15))), float(np.min(limit_q / np.maximum(
                 np.abs(dq), 1e-15))))
         x[index] += shrink * dx
         x = np.clip(x, lower, upper)
         poses += shrink * dq
+        if with_bias:
+            bias += shrink * step[k + 3 * m:]
         if np.all(np.abs(dx) < 1e-2 * limit_x) and np.all(
                 np.abs(dq) < 1e-2 * limit_q):
             break

@@ -112,6 +112,14 @@ class PrecisePlannerParams(BasePlannerParams):
             which the camera's white noise biases.
         decide_on_fit: with ``fit_poses``, the decisions use the fit's
             estimate of the present pose (:func:`decision_pose`).
+        fit_camera_bias: with ``fit_poses``, the fit estimates the
+            camera's correlated error at each of those observations too
+            (:class:`~vib2move_drake.estimation.CameraBias`), believed to
+            have RMS ``camera_bias_position`` (m) and
+            ``camera_bias_angle`` (rad) on the plate's pose in P and
+            correlation lengths ``camera_bias_length`` (m) and
+            ``camera_bias_angle_length`` (rad): the camera's calibration
+            residual.
         travel_pulse: stages 1 and 2 use pulses up to this long while far
             from their aim, s.
         travel_rotation_weight: stage 2's one-pulse model-predictive
@@ -204,7 +212,7 @@ class PrecisePlannerParams(BasePlannerParams):
     travel_mpc: bool = False
     trim_gain: float = 0.5
     max_trim: float = 0.1
-    guard_turn: float = math.radians(60.0)
+    guard_turn: float = math.radians(100.0)
     guard_distance: float = 0.006
     turn_search: bool = True
     finish_small_tilt: float = 0.4
@@ -222,6 +230,11 @@ class PrecisePlannerParams(BasePlannerParams):
     model_angle_sigma: float = math.radians(0.3)
     fit_window: int = 30
     decide_on_fit: bool = True
+    fit_camera_bias: bool = True
+    camera_bias_position: float = 0.0005
+    camera_bias_angle: float = math.radians(0.25)
+    camera_bias_length: float = 0.02
+    camera_bias_angle_length: float = 0.3
 
     def validate(self) -> "PrecisePlannerParams":
         super().validate()
@@ -284,6 +297,14 @@ class PrecisePlannerParams(BasePlannerParams):
         check_range("model_angle_sigma", self.model_angle_sigma, 1e-6, 0.2,
                     "rad")
         _check_int("fit_window", self.fit_window, 1, self.max_stage_pulses)
+        check_range("camera_bias_position", self.camera_bias_position,
+                    1e-6, 0.01, "m")
+        check_range("camera_bias_angle", self.camera_bias_angle, 1e-6, 0.1,
+                    "rad")
+        check_range("camera_bias_length", self.camera_bias_length, 1e-3,
+                    1.0, "m")
+        check_range("camera_bias_angle_length",
+                    self.camera_bias_angle_length, 1e-2, 10.0, "rad")
         return self
 
 
@@ -837,6 +858,7 @@ class PreciseMemory:
     frames: tuple = ()               # q_r of this observation's images
     last_capture: float = -math.inf  # capture time of the newest one, s
     last_q_r: tuple = ()             # the last observation (averaged)
+    last_q_e: tuple = ()             # the gripper's pose q_e during it
     pending: tuple = ()              # (start q_r, theta) of the last pulse
     pulse_start: float = 0.0
     records: tuple = ()              # estimation.PulseRecord, every pulse
@@ -1213,7 +1235,8 @@ def _observed(memory, t, q_e, plate, goal, params):
     if memory.pending:
         start, theta, duration = memory.pending
         records = memory.records + (estimation.PulseRecord(
-            start, theta, duration, q),)
+            start, theta, duration, q, tuple(memory.last_q_e),
+            tuple(float(v) for v in q_e)),)
         estimate = memory.estimate
         if params.estimate:
             free = [True] * 4 + [bool(params.fit_anisotropy)]
@@ -1223,7 +1246,8 @@ def _observed(memory, t, q_e, plate, goal, params):
                     estimate, fit_weights(params), free=free,
                     model_sigma=(params.model_position_sigma,
                                  params.model_angle_sigma),
-                    window=params.fit_window, guess=dict(memory.fitted))
+                    window=params.fit_window, guess=dict(memory.fitted),
+                    camera=camera_belief(params))
                 memory = dataclasses.replace(memory, fitted=tuple(
                     (tuple(z), tuple(float(v) for v in p))
                     for z, p in zip(measured, poses)))
@@ -1242,9 +1266,20 @@ def _observed(memory, t, q_e, plate, goal, params):
             f"no progress: stage {Stage(memory.stage).name.lower()} after "
             f"{memory.stage_pulses} pulses, {_describe(q, goal)} from the "
             f"goal"))
-    memory = dataclasses.replace(memory, last_q_r=q, frames=())
+    memory = dataclasses.replace(memory, last_q_r=q, frames=(),
+                                 last_q_e=tuple(float(v) for v in q_e))
     return decide(memory, t, decision_pose(memory, q, params),
                   float(q_e[2]), plate, goal, params)
+
+
+def camera_belief(params: PrecisePlannerParams
+                  ) -> estimation.CameraBias | None:
+    """The camera error the fit models (``fit_camera_bias``), or None."""
+    if not params.fit_camera_bias:
+        return None
+    return estimation.CameraBias(
+        params.camera_bias_position, params.camera_bias_angle,
+        params.camera_bias_length, params.camera_bias_angle_length)
 
 
 def decision_pose(memory: PreciseMemory, q, params: PrecisePlannerParams):
