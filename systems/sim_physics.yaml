@@ -26,8 +26,9 @@ planner:
   # which this plant's are not (the bench's 6 physics trials 10.04 mm, 2
   # within 3 mm & 1 deg, plate 3 41 mm off, with it).
   fit_poses: false
-  # Stage 2 hands over to stage 3 once the plate has turned 60 deg, as
-  # measured on this plant (the limit-surface default is 100 deg).
+  # Stage 2 hands over to stage 3 once the plate has turned 60 deg: the
+  # limit-surface default of 100 deg gave 5.37 mm, 2 of the 6 within, here
+  # (the fit does not predict this plant's stage-2 turn).
   guard_turn: 1.0471975511965976
 station:
   plate: !PhysicsPlantParams {}

@@ -23,7 +23,9 @@ pulses at two tilts (stage 1's zig-zag of +-``zigzag_tilt``) separate b from
 r c, the slide's length gives the speed and its direction in the plate the
 anisotropy.  The pulse's start and end are measured close together, so the
 camera's correlated error (``PoseSensorConfig.bias_*``) mostly cancels in
-their difference.
+their difference; but it shifts the finger's measured place, which the
+offset is reckoned from, so :func:`fit_with_poses` can estimate that error
+too (:class:`CameraBias`).
 """
 
 import dataclasses
