@@ -496,6 +496,46 @@ def _stage_one(params, q, goal, truth_x, angles=None):
     raise AssertionError("stage 1 did not end")
 
 
+def _stage_one_recorded(params, q, goal, truth_x):
+    """Stage 1 on the model of ``truth_x``, its pulses recorded: the pose
+    it hands over at and the farthest it got from the centre of mass, m."""
+    truth = pp.belief(params, truth_x)
+    memory = pp.PreciseMemory(stage=int(pp.Stage.CENTRE), hold_xy=(0.0, 0.0))
+    farthest = 0.0
+    for _ in range(60):
+        memory = pp.decide(memory, 0.0, q, 0.0, get_plate(6), goal, params)
+        if memory.stage != int(pp.Stage.CENTRE):
+            return q, farthest
+        end = pp.roll(q, memory.target_angle, memory.pulse_length, truth,
+                      params)
+        memory = dataclasses.replace(
+            memory, phase="observe", stage_pulses=memory.stage_pulses + 1,
+            records=memory.records + (estimation.PulseRecord(
+                q, memory.target_angle, memory.pulse_length, end),))
+        q = end
+        farthest = max(farthest, math.hypot(q[0], q[1]))
+    raise AssertionError("stage 1 did not end")
+
+
+def test_stage_one_hands_over_once_the_finger_has_passed_the_centre(
+        monkeypatch):
+    # A start 3.2 mm from the centre of mass, the pressure centre 2.8 mm
+    # from the finger: stage 1's pulses carry the finger past the centre
+    # of mass, where the angle that would bring it back is out of range.
+    # It hands over there instead of running the finger out the far side
+    # at the range's end (the narrow plate 6 lost its pad so).
+    params = pp.PrecisePlannerParams().validate()
+    truth_x = np.array([0.002, -0.002, 0.0, 0.0, 0.0])
+    start, goal = (0.00302, 0.00106, math.radians(-13.0)), \
+        (-0.0059, 0.018, math.radians(41.2))
+    q, farthest = _stage_one_recorded(params, start, goal, truth_x)
+    assert math.hypot(q[0], q[1]) < 2.0 * params.centre_radius
+    assert farthest < 2.0 * params.centre_radius
+    monkeypatch.setattr(pp, "passed_centre", lambda *args: False)
+    _, farthest = _stage_one_recorded(params, start, goal, truth_x)
+    assert farthest > 0.01
+
+
 @pytest.mark.parametrize("start, goal", [
     ((0.02, -0.035, 0.0), (0.0, 0.03, 0.6)),
     ((-0.025, -0.03, 0.3), (0.01, 0.03, -0.2))])

@@ -912,17 +912,18 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
             # Near the centre the angle to it is ill-conditioned: a
             # zig-zag pulse there may throw the finger anywhere.
             dist = math.hypot(q[0], q[1])
+            aim = _near(aim_above(q, centre_aim_point(q, goal, b, params),
+                                  centre), 0.0)
             if (dist < params.centre_radius and (
                     memory.stage_pulses >= params.min_centre_pulses
                     or dist < params.near_centre)) or \
+                    passed_centre(memory, dist, aim, params) or \
                     memory.stage_pulses >= params.stage_guard + \
                     centre_pulses(memory, b, params):
                 # (The guard: a stage 1 that does not converge hands over;
                 # stage 2 plans from wherever the finger is.)
                 memory = _enter(memory, Stage.GOAL, t, target=())
                 continue
-            aim = _near(aim_above(q, centre_aim_point(q, goal, b, params),
-                                  centre), 0.0)
             # The zig-zag stays symmetric (an unbalanced one turns the
             # plate one way every pulse): smaller near the range's ends.
             margin = params.tilt_range_margin
@@ -1020,6 +1021,22 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
             return _pulse(memory, t, _near(theta, theta_e), duration, params)
         return memory
     return memory
+
+
+def passed_centre(memory: PreciseMemory, dist: float, aim: float,
+                  params: PrecisePlannerParams) -> bool:
+    """Whether the finger, ``dist`` m from the centre of mass (within
+    2 ``centre_radius``), has passed it in stage 1: the last pulse ended
+    no nearer than it began (decision poses) and stage 1's angle ``aim``
+    (rad) has left the range.  Stage 1 cannot bring it back (that needs
+    the gripper about 180 deg from the angle that brought it there): at the
+    range's end its pulses run the finger out the far side."""
+    if memory.stage_pulses == 0 or not memory.records or \
+            dist >= 2.0 * params.centre_radius or in_range(aim, params):
+        return False
+    start = tuple(memory.records[-1].start)
+    before = decision_pose(memory, start, params)
+    return dist >= math.hypot(before[0], before[1])
 
 
 def steer_goal(q, goal_phi: float, b: Belief,
