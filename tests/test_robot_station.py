@@ -141,9 +141,9 @@ def test_fk_of_the_commanded_joints_is_the_planar_pose_during_a_run():
 
 def test_an_unreachable_pose_mid_run_ends_it_with_the_pads_off(tmp_path):
     scenario = _scenario(True)
-    # The plane 0.785 m in front of the base: the start is reachable, but
-    # gripper angles beyond about +-50 deg are not.
-    scenario.robot.plane_position = [0.0, 0.785, 0.241]
+    # The plane 0.79 m in front of the base: the start is reachable, but
+    # the gripper angle of 37 deg the run asks for after 12 s is not.
+    scenario.robot.plane_position = [0.0, 0.79, 0.241]
     log = tmp_path / "run.npz"
     result = run_reconfiguration(scenario, log_path=log)
     assert not result.success

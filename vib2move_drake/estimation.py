@@ -280,6 +280,29 @@ def bias_terms(measured, grippers, camera: CameraBias):
     return jacobians, precision
 
 
+def solve_spd(a, b) -> np.ndarray:
+    """x with a x = b for a symmetric positive definite ``a`` (n, n), by
+    Cholesky, in einsum's own loops rather than BLAS / LAPACK: the same
+    sums in the same order whatever the process's BLAS threads.  (Dask's
+    workers run one; the threaded LAPACK rounds differently, and a run's
+    decisions, which follow the fit, then differ from the same run in
+    this process.)"""
+    a = np.asarray(a, dtype=float)
+    n = len(b)
+    low = np.zeros_like(a)
+    for j in range(n):
+        v = a[j:, j] - np.einsum("ij,j->i", low[j:, :j], low[j, :j])
+        low[j:, j] = v / math.sqrt(v[0])
+    y = np.zeros(n)
+    for i in range(n):
+        y[i] = (b[i] - np.einsum("j,j->", low[i, :i], y[:i])) / low[i, i]
+    x = np.zeros(n)
+    for i in range(n - 1, -1, -1):
+        x[i] = (y[i] - np.einsum("j,j->", low[i + 1:, i], x[i + 1:])) \
+            / low[i, i]
+    return x
+
+
 def _pose_difference(a, b) -> np.ndarray:
     d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
     d[2] = math.remainder(d[2], 2.0 * math.pi)
@@ -398,11 +421,12 @@ def fit_with_poses(records, base: LimitSurfaceParams, speed: float,
             jac[row:row + 3, k + 3 * b:k + 3 * b + 3] -= np.diag(wi)
         res[-k:] = x[index] / prior
         jac[-k:, :k] = np.diag(1.0 / prior)
-        normal, gradient = jac.T @ jac, jac.T @ res
+        normal = np.einsum("ij,ik->jk", jac, jac)
+        gradient = np.einsum("ij,i->j", jac, res)
         if with_bias:
             normal[k + 3 * m:, k + 3 * m:] += bias_precision
             gradient[k + 3 * m:] += bias_precision @ bias
-        step = -np.linalg.solve(normal, gradient)
+        step = -solve_spd(normal, gradient)
         dx, dq = step[:k], step[k:k + 3 * m].reshape(m, 3)
         shrink = min(1.0, float(np.min(limit_x / np.maximum(
             np.abs(dx), 1e-15))), float(np.min(limit_q / np.maximum(

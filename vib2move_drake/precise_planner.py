@@ -67,7 +67,8 @@ class PrecisePlannerParams(BasePlannerParams):
         zigzag_pulses: ... over its first this many pulses (then none).
         centre_radius: stage 1 ends this close to the centre of mass, m.
         min_centre_pulses: ... after at least this many pulses, or at
-            once within ``near_centre``, m.
+            once within ``near_centre``, m (or once the finger has passed
+            the centre of mass: :func:`passed_centre`).
         turn_tilt: stage 3's largest tilt from the hanging angle, rad.
         approach_distance: the turn aims to end this short of the goal
             point on the line through the centre of mass, m.
