@@ -162,6 +162,8 @@ def test_refuses_what_it_cannot_do_and_names_the_condition():
         pp.PrecisePlannerParams(aim_position=0.01).validate()
     with pytest.raises(ValueError, match="frames"):
         pp.PrecisePlannerParams(frames=0).validate()
+    with pytest.raises(ValueError, match="camera_bias_length"):
+        pp.PrecisePlannerParams(camera_bias_length=0.0).validate()
 
 
 def test_camera_bias_is_seeded_pose_dependent_and_not_averaged_away():
