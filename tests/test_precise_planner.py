@@ -13,7 +13,7 @@ from vib2move_drake import estimation, limit_surface, precise_planner as pp
 from vib2move_drake import se2
 from vib2move_drake.controller import build_controller
 from vib2move_drake.controller import check_goal
-from vib2move_drake.planner import PlannerParams, hang_angle
+from vib2move_drake.planner import PlannerParams, aim_above, hang_angle
 from vib2move_drake.plates import get_plate
 from vib2move_drake.scenario import load_scenario
 from vib2move_drake.sim_station import PoseBias, PoseSensorConfig
@@ -164,6 +164,9 @@ def test_refuses_what_it_cannot_do_and_names_the_condition():
         pp.PrecisePlannerParams(frames=0).validate()
     with pytest.raises(ValueError, match="camera_bias_length"):
         pp.PrecisePlannerParams(camera_bias_length=0.0).validate()
+    with pytest.raises(ValueError, match=r"steer_travel_margin = 1 rad is out "
+                       r"of range; accepted range is \[0, 0.8\] rad"):
+        pp.PrecisePlannerParams(steer_travel_margin=1.0).validate()
 
 
 def test_camera_bias_is_seeded_pose_dependent_and_not_averaged_away():
@@ -237,6 +240,62 @@ def test_stage_two_goes_straight_when_its_aim_needs_the_range_end():
     # has drifted since the goal check; the goal check holds the start's).
     assert going.target_angle < pp.travel_angle(q, target, b, params)
     assert pp.in_range(going.target_angle, params)
+
+
+def test_stage_two_aims_between_s_and_the_ray_as_far_as_its_angle_allows():
+    # S needs 85 deg, beyond the range less travel_margin (79.9 deg), the
+    # goal's ray 75.5 deg: stage 2 aims at the point between them whose
+    # angle is just the margin inside the range (nearer S than the ray,
+    # so the turn's sideways slide stays allowed for).
+    params = pp.PrecisePlannerParams().validate()
+    b = pp.belief(params)
+    goal = (0.0171, 0.0155, math.radians(-13.0))
+    q = (0.0016, 0.0028, math.radians(22.0))
+    s = pp.travel_turn_start(q, goal, b, params, get_plate(5))
+    aim = pp.approach_aim(goal, params, b)
+    edge = params.angle_max - params.travel_margin
+    assert pp.travel_angle(q, s, b, params) > edge > pp.travel_angle(
+        q, aim, b, params) + math.radians(3.0)
+    memory = pp.PreciseMemory(stage=2, hold_xy=(0.0, 0.0), probed=9)
+    going = pp.decide(memory, 0.0, q, 1.3, get_plate(5), goal, params)
+    assert going.direct
+    target = np.array(going.target)
+    share = np.dot(target - aim, np.subtract(s, aim)) / np.sum(
+        np.subtract(s, aim) ** 2)
+    assert 0.05 < share < 0.95
+    assert np.linalg.norm(target - (aim + share * np.subtract(s, aim))) < \
+        1e-6
+    assert pp.travel_angle(q, going.target, b, params) == pytest.approx(
+        edge, abs=math.radians(0.2))
+
+
+def test_stage_one_turns_no_further_than_leaves_stage_two_its_angle():
+    # Turned all the way to phi_g = 37 deg on its way in, the plate would
+    # need 70 deg for stage 2's slide out from the centre of mass, 16 deg
+    # from the range's end: off the ray there, the clamped angle turns the
+    # plate on (it runs away).  Stage 1 stops short, at the angle that
+    # leaves stage 2 steer_travel_margin.
+    plate = get_plate(5)
+    params = pp.with_plate_anisotropy(pp.PrecisePlannerParams().validate(),
+                                      plate)
+    b = pp.belief(params)
+    goal = (0.012, 0.0183, math.radians(37.0))
+    q = (-0.0196, -0.0576, math.radians(-17.0))
+
+    def stage_two_angle(phi):
+        aim = pp.approach_aim(goal, params, b)
+        return pp._near(aim_above((0.0, 0.0, phi), pp.pressure_point(
+            (aim[0], aim[1], phi), b), b.model.pressure_centre), 0.0)
+
+    free = pp.steer_goal(q, goal, b, dataclasses.replace(
+        params, steer_travel_margin=0.0))
+    assert free == pytest.approx(goal[2])
+    assert stage_two_angle(free) > params.angle_max - \
+        params.steer_travel_margin
+    phi = pp.steer_goal(q, goal, b, params)
+    assert q[2] < phi < goal[2] - math.radians(10.0)
+    assert stage_two_angle(phi) == pytest.approx(
+        params.angle_max - params.steer_travel_margin, abs=math.radians(0.5))
 
 
 @pytest.mark.parametrize("q, goal", [
