@@ -13,7 +13,7 @@ from vib2move_drake import estimation, limit_surface, precise_planner as pp
 from vib2move_drake import se2
 from vib2move_drake.controller import build_controller
 from vib2move_drake.controller import check_goal
-from vib2move_drake.planner import PlannerParams, aim_above, hang_angle
+from vib2move_drake.planner import PlannerParams, hang_angle
 from vib2move_drake.plates import get_plate
 from vib2move_drake.scenario import load_scenario
 from vib2move_drake.sim_station import PoseBias, PoseSensorConfig
@@ -164,9 +164,6 @@ def test_refuses_what_it_cannot_do_and_names_the_condition():
         pp.PrecisePlannerParams(frames=0).validate()
     with pytest.raises(ValueError, match="camera_bias_length"):
         pp.PrecisePlannerParams(camera_bias_length=0.0).validate()
-    with pytest.raises(ValueError, match=r"steer_travel_margin = 1 rad is out "
-                       r"of range; accepted range is \[0, 0.8\] rad"):
-        pp.PrecisePlannerParams(steer_travel_margin=1.0).validate()
 
 
 def test_camera_bias_is_seeded_pose_dependent_and_not_averaged_away():
@@ -267,35 +264,6 @@ def test_stage_two_aims_between_s_and_the_ray_as_far_as_its_angle_allows():
         1e-6
     assert pp.travel_angle(q, going.target, b, params) == pytest.approx(
         edge, abs=math.radians(0.2))
-
-
-def test_stage_one_turns_no_further_than_leaves_stage_two_its_angle():
-    # Turned all the way to phi_g = 37 deg on its way in, the plate would
-    # need 70 deg for stage 2's slide out from the centre of mass, 16 deg
-    # from the range's end: off the ray there, the clamped angle turns the
-    # plate on (it runs away).  Stage 1 stops short, at the angle that
-    # leaves stage 2 steer_travel_margin.
-    plate = get_plate(5)
-    params = pp.with_plate_anisotropy(pp.PrecisePlannerParams().validate(),
-                                      plate)
-    b = pp.belief(params)
-    goal = (0.012, 0.0183, math.radians(37.0))
-    q = (-0.0196, -0.0576, math.radians(-17.0))
-
-    def stage_two_angle(phi):
-        aim = pp.approach_aim(goal, params, b)
-        return pp._near(aim_above((0.0, 0.0, phi), pp.pressure_point(
-            (aim[0], aim[1], phi), b), b.model.pressure_centre), 0.0)
-
-    free = pp.steer_goal(q, goal, b, dataclasses.replace(
-        params, steer_travel_margin=0.0))
-    assert free == pytest.approx(goal[2])
-    assert stage_two_angle(free) > params.angle_max - \
-        params.steer_travel_margin
-    phi = pp.steer_goal(q, goal, b, params)
-    assert q[2] < phi < goal[2] - math.radians(10.0)
-    assert stage_two_angle(phi) == pytest.approx(
-        params.angle_max - params.steer_travel_margin, abs=math.radians(0.5))
 
 
 @pytest.mark.parametrize("q, goal", [

@@ -162,9 +162,6 @@ class PrecisePlannerParams(BasePlannerParams):
             0: off) beside the centre of mass (:func:`centre_aim_point`)
             to be done within ``steer_share`` of the way, not within
             ``steer_radius`` (m) of the centre of mass.
-        steer_travel_margin: ... and no further than keeps stage 2's
-            angle from the centre of mass to the goal this far inside the
-            range, rad (:func:`steer_goal`).
         travel_turn_iterations: stage 2 plans S for the angle at which the
             model's own travel (:func:`travel_rollout`) arrives there, this
             many fixed-point steps (0: for the present angle).
@@ -228,7 +225,6 @@ class PrecisePlannerParams(BasePlannerParams):
     steer_offset: float = 0.005
     steer_share: float = 0.6
     steer_radius: float = 0.008
-    steer_travel_margin: float = math.radians(32.0)
     travel_turn_iterations: int = 2
     fit_poses: bool = True
     model_position_sigma: float = 0.0003
@@ -293,8 +289,6 @@ class PrecisePlannerParams(BasePlannerParams):
         check_range("steer_offset", self.steer_offset, 0.0, 0.02, "m")
         check_range("steer_share", self.steer_share, 0.05, 1.0)
         check_range("steer_radius", self.steer_radius, 0.0, 0.1, "m")
-        check_range("steer_travel_margin", self.steer_travel_margin, 0.0,
-                    0.8, "rad")
         _check_int("stage_guard", self.stage_guard, 1,
                    self.max_stage_pulses)
         _check_int("travel_turn_iterations", self.travel_turn_iterations,
@@ -1048,27 +1042,20 @@ def passed_centre(memory: PreciseMemory, dist: float, aim: float,
     return dist >= math.hypot(before[0], before[1])
 
 
-def steer_goal(q, goal, b: Belief,
+def steer_goal(q, goal_phi: float, b: Belief,
                params: PrecisePlannerParams) -> float:
     """The relative angle, rad, stage 1 steers the plate towards: phi_g,
     or as near it (on the way from q's angle) as keeps the angle that aims
     the finger at the centre of mass ``travel_margin`` plus
-    ``zigzag_tilt`` inside the range, and stage 2's angle from the centre
-    of mass to the goal's :func:`approach_aim` ``steer_travel_margin``
-    inside it (a plate turned too far makes stage 2 start at the range's
-    end, where its clamped angle turns the plate further: it runs away)."""
+    ``zigzag_tilt`` inside the range."""
     centre = b.model.pressure_centre
     margin = params.travel_margin + params.zigzag_tilt
-    aim_x, aim_y = approach_aim(goal, params, b)
 
     def ok(phi):
-        inward = aim_above((q[0], q[1], phi), (0.0, 0.0), centre)
-        outward = aim_above((0.0, 0.0, phi), pressure_point(
-            (aim_x, aim_y, phi), b), centre)
-        return in_range(_near(inward, 0.0), params, margin) and in_range(
-            _near(outward, 0.0), params, params.steer_travel_margin)
+        aim = _near(aim_above((q[0], q[1], phi), (0.0, 0.0), centre), 0.0)
+        return in_range(aim, params, margin)
 
-    need = float(wrap_angle(goal[2] - q[2]))
+    need = float(wrap_angle(goal_phi - q[2]))
     if ok(q[2] + need):
         return float(q[2]) + need
     if not ok(q[2]):
@@ -1094,7 +1081,7 @@ def centre_aim_point(q, goal, b: Belief, params: PrecisePlannerParams):
     if params.steer_offset <= 0.0 or dist < max(params.steer_radius,
                                                  1e-6):
         return 0.0, 0.0
-    left = float(wrap_angle(steer_goal(q, goal, b, params) - q[2]))
+    left = float(wrap_angle(steer_goal(q, goal[2], b, params) - q[2]))
     travel = params.steer_share * max(dist - params.centre_radius, 1e-6)
     h = left * b.model.torsion_radius ** 2 / travel
     h = min(max(h, -params.steer_offset), params.steer_offset)
