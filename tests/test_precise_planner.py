@@ -266,6 +266,29 @@ def test_stage_two_aims_between_s_and_the_ray_as_far_as_its_angle_allows():
         edge, abs=math.radians(0.2))
 
 
+def test_stage_two_hands_over_once_the_finger_is_as_far_out_as_its_aim():
+    # The slide only goes out: once the pressure centre is as far from the
+    # centre of mass as S's, S is out of reach, and sliding on carries the
+    # finger past the goal (a held-out run slid 9 mm past S at the range's
+    # end and ended 8.2 mm off).  Short of that radius stage 2 goes on.
+    params = pp.PrecisePlannerParams().validate()
+    b = pp.belief(params)
+    plate = get_plate(3)
+    goal = (0.014, 0.030, 0.0)
+    s = pp.travel_turn_start((0.0, 0.0, 0.6), goal, b, params, plate)
+    memory = pp.PreciseMemory(stage=2, hold_xy=(0.0, 0.0), probed=9)
+    stages = {}
+    for scale in (0.8, 1.05):
+        q = (s[0] * scale + 0.002, s[1] * scale, 0.6)
+        target = pp.travel_turn_start(q, goal, b, params, plate)
+        assert math.hypot(q[0] - target[0], q[1] - target[1]) > \
+            params.landing_tolerance
+        assert pp.past_aim(q, target, b) == (scale > 1.0)
+        stages[scale] = pp.decide(memory, 0.0, q, 0.5, plate, goal,
+                                  params).stage
+    assert stages == {0.8: pp.Stage.GOAL, 1.05: pp.Stage.ORIENTATION}
+
+
 @pytest.mark.parametrize("q, goal", [
     ((0.002, 0.003, 0.3), (0.02, 0.025, -0.2)),
     ((-0.003, 0.001, 0.0), (0.015, 0.03, 0.5))])

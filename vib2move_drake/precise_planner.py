@@ -140,8 +140,8 @@ class PrecisePlannerParams(BasePlannerParams):
             turned this much since stage 2 began (rad), once its pad
             starts to overhang the plate, or after 2 ``stage_guard``
             pulses, or once the finger is ``guard_distance`` (m) farther
-            from its aim than it has been: travelling on would run it
-            away.
+            from its aim than it has been, or once it is as far out as its
+            aim (:func:`past_aim`): travelling on would run it away.
         turn_search, turn_search_gain: stage 3's two-pulse turn search
             (:func:`_turn_pulse`) and the model miss (m) it must save.
         finish_small_tilt: the finish's turn candidates are at
@@ -471,8 +471,7 @@ def travel_rollout(q, target, b: Belief, params: PrecisePlannerParams,
     reach = 1.2 * b.speed * params.pulse_duration
     dist = math.hypot(q[0] - target[0], q[1] - target[1])
     for _ in range(max_pulses):
-        if dist <= reach or math.hypot(*pressure_point(q, b)) >= math.hypot(
-                *pressure_point((target[0], target[1], q[2]), b)):
+        if dist <= reach or past_aim(q, target, b):
             break
         theta = aim_above(q, ray_point(q, target, b, params),
                           b.model.pressure_centre)
@@ -482,6 +481,16 @@ def travel_rollout(q, target, b: Belief, params: PrecisePlannerParams,
             break
         q, dist = after, nearer
     return float(target[0]), float(target[1]), q[2]
+
+
+def past_aim(q, target, b: Belief) -> bool:
+    """Whether the finger pose q has its pressure centre at least as far
+    from the centre of mass as ``target``'s (x, y, m; at q's angle): the
+    slide only goes out, so stage 2 can no longer reach it, and sliding
+    on carries the finger past the goal (:func:`travel_rollout` stops the
+    model's travel there too)."""
+    return math.hypot(*pressure_point(q, b)) >= math.hypot(
+        *pressure_point((target[0], target[1], q[2]), b))
 
 
 def travel_turn_start(q, goal, b: Belief, params: PrecisePlannerParams,
@@ -964,7 +973,8 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
                 target = feasible_target(q, target, approach_aim(
                     goal, params, b), b, params)
                 dist = math.hypot(q[0] - target[0], q[1] - target[1])
-            if dist > memory.best_dist + params.guard_distance:
+            if dist > memory.best_dist + params.guard_distance or \
+                    past_aim(q, target, b):
                 memory = _enter(memory, Stage.ORIENTATION, t)
                 continue
             memory = dataclasses.replace(memory, target=target,
