@@ -221,7 +221,8 @@ def test_zigzag_stays_symmetric_near_the_range_end():
 def test_stage_two_goes_straight_when_its_aim_needs_the_range_end():
     # The turn's start S for a big turn can need an angle at the range's
     # end, where the plate turns so that it needs a larger one (it runs
-    # away): then stage 2 aims along the goal's ray.
+    # away): then stage 2 goes direct, towards the goal's ray; here even
+    # the ray needs all of travel_margin, so it aims at the ray itself.
     params = pp.PrecisePlannerParams().validate()
     b = pp.belief(params)
     goal = (0.0171, 0.0155, math.radians(-13.0))
