@@ -93,6 +93,80 @@ def test_zero_torque_slide_on_an_anisotropic_plate_follows_its_flow_curve():
     assert point[0] * ty - point[1] * tx == pytest.approx(0.0, abs=1e-12)
 
 
+def test_push_point_slides_straight_at_its_target_on_an_anisotropic_plate():
+    # Plate 5 (PLA): at zero torque the pressure centre slides at D r/|r|,
+    # so the angle that puts the target above it sends it degrees aside;
+    # pushing along D^-1 (push_point) sends it straight there.
+    params = pp.with_plate_anisotropy(pp.PrecisePlannerParams().validate(),
+                                      get_plate(5))
+    b = pp.belief(params)
+    q = (0.008, -0.007, 0.1)
+    centre = b.model.pressure_centre
+
+    def heading(point):
+        theta = pp.aim_above(q, point, centre)
+        before = pp.pressure_point(q, b)
+        after = pp.pressure_point(pp.roll(q, theta, 0.02, b, params), b)
+        moved = math.atan2(after[1] - before[1], after[0] - before[0])
+        wanted = math.atan2(-before[1], -before[0])
+        return abs(math.degrees(se2.wrap_angle(moved - wanted)))
+    assert heading(pp.push_point(pp.pressure_point(q, b), (0.0, 0.0),
+                                 params)) < 0.5
+    assert heading((0.0, 0.0)) > 10.0
+    # On an isotropic plate the push point is the target itself.
+    iso = pp.PrecisePlannerParams().validate()
+    assert pp.push_point((0.01, 0.02), (0.0, 0.0), iso) == (0.0, 0.0)
+
+
+def test_stage_one_steers_the_plate_as_far_as_its_real_angle_allows():
+    # Stage 1 steers towards phi_g only as far as keeps the angle that
+    # slides the finger to the centre of mass travel_margin + zigzag_tilt
+    # inside the range: on PLA that angle is the push point's, 10 deg
+    # further out, so it steers about 10 deg less.
+    iso = pp.PrecisePlannerParams().validate()
+    pla = pp.with_plate_anisotropy(iso, get_plate(5))
+    q, goal_phi = (-0.015, -0.04, 0.3), 0.9
+    b = pp.belief(pla)
+    phi = pp.steer_goal(q, goal_phi, b, pla)
+    assert math.degrees(pp.steer_goal(q, goal_phi, pp.belief(iso), iso)
+                        - phi) > 8.0
+    at = (q[0], q[1], phi)
+    angle = pp.aim_above(at, pp.push_point(pp.pressure_point(at, b),
+                                           (0.0, 0.0), pla),
+                         b.model.pressure_centre)
+    assert angle == pytest.approx(
+        pla.angle_max - pla.travel_margin - pla.zigzag_tilt,
+        abs=math.radians(0.3))
+
+
+def test_refuses_angles_the_plate_or_a_start_by_the_centre_needs():
+    params = pp.PrecisePlannerParams().validate()
+    # On PLA (a2 = 0.8) stage 2 from the centre of mass to this goal needs
+    # -69.6 deg, outside the range itself, though the isotropic angle
+    # (-56.9 deg) is inside it less its margin: on acrylic it is accepted.
+    start = (0.0036, -0.01285, math.radians(-20.6))
+    goal = (-0.02484, 0.03373, math.radians(-12.3))
+    with pytest.raises(ValueError, match=(
+            r"stage 2 \(goal point\) needs gripper angle -69\.6 deg on "
+            r"this plate's friction anisotropy \(1, 0\.8\), outside the "
+            r"angle range \[-68\.8, 85\.9\] deg")):
+        check_goal(get_plate(5), start, goal, params)
+    check_goal(get_plate(1), start, goal, params)
+    # A start 3.2 mm from the centre of mass has no stage 1: stage 2 heads
+    # for its aim S from there.  On the side of the goal's ray from which
+    # the way out turns the plate away from phi_g (+54 deg to go) the
+    # angle is out of reach; from the other side, or the centre, it is not.
+    goal = (-0.00586, 0.01797, math.radians(41.2))
+    with pytest.raises(ValueError, match=(
+            r"stage 2 \(goal point\) from the start needs gripper angle "
+            r"-75\.2 deg")):
+        check_goal(get_plate(6), (0.00302, 0.00106, math.radians(-13.0)),
+                   goal, params)
+    for start in ((-0.00302, -0.00106, math.radians(-13.0)),
+                  (0.0, 0.0, math.radians(-13.0))):
+        check_goal(get_plate(6), start, goal, params)
+
+
 def test_finish_observations_average_more_images():
     params = pp.PrecisePlannerParams(frames=2, finish_frames=10).validate()
     goal = (0.0, 0.03, 0.5)

@@ -533,8 +533,20 @@ def ray_point(q, target, b: Belief, params: PrecisePlannerParams):
     # and push (through D^-1) towards the point it maps back to.
     px, py = goal_target((flow(c[0], ia1), flow(c[1], ia2)),
                          (flow(t[0], ia1), flow(t[1], ia2)), params)
-    px, py = flow(px, 1.0 / ia1), flow(py, 1.0 / ia2)
-    return c[0] + (px - c[0]) / ia1, c[1] + (py - c[1]) / ia2
+    return push_point(c, (flow(px, 1.0 / ia1), flow(py, 1.0 / ia2)),
+                      params)
+
+
+def push_point(c, target, params: PrecisePlannerParams):
+    """The point (x, y), m, to put above the pressure centre at ``c`` for
+    it to slide straight towards ``target`` at first, on a plate with the
+    catalogued friction anisotropy: at zero torque C slides at D r/|r|
+    (D = diag(a1^-2, a2^-2) in the plate's axes, r from the centre of mass
+    up to C), so push along D^-1 (target - c).  ``target`` itself on an
+    isotropic plate."""
+    ia1, ia2 = params.model.a1 ** -2, params.model.a2 ** -2
+    return (c[0] + (target[0] - c[0]) / ia1,
+            c[1] + (target[1] - c[1]) / ia2)
 
 
 #: The length (m) that :func:`flow` keeps fixed.
@@ -801,11 +813,15 @@ def check_goal(plate: PlateSpec, start, goal, params: PrecisePlannerParams):
     """Refuses what the precise planner cannot do, before anything moves
     (ValueError naming the condition, mm and degrees): the pad off the
     plate at start or goal; stage 1's angle at the start, stage 2's from
-    the centre, or the goal's hanging angle (its outward finish) outside
-    the range less ``angle_margin``; a goal that needs a turn less than
-    ``min_lever`` from the centre of mass; a turn the nominal model's plan
-    (:func:`turn_start`, :func:`simulate_turn`) ends more than
-    ``plan_tolerance`` from its aim."""
+    the centre (and, for a start within ``centre_radius``, which has no
+    stage 1, from the start towards :func:`travel_turn_start`'s S), or the
+    goal's hanging angle (its outward finish) outside the range less
+    ``angle_margin``; on an anisotropic plate, stage 2's angle from the
+    centre by :func:`push_point` outside the range itself; a goal that
+    needs a turn less than ``min_lever`` from the centre of mass; a turn
+    the nominal model's plan (:func:`turn_start`, :func:`simulate_turn`;
+    from a start within ``centre_radius``, at the angle its travel
+    arrives with) ends more than ``plan_tolerance`` from its aim."""
     params = with_plate_anisotropy(params, plate)
     start, goal = check_poses_on_plate(plate, start, goal,
                                        params.model.pad_radius)
@@ -819,22 +835,46 @@ def check_goal(plate: PlateSpec, start, goal, params: PrecisePlannerParams):
             f"{params.min_lever*1e3:.1f} mm (min_lever) the precise planner "
             f"needs to turn the plate by {math.degrees(turn):.1f} deg")
     needed = []
+    b = belief(params)
+    from_centre = np.array([0.0, 0.0, start[2]])
     if math.hypot(start[0], start[1]) >= params.centre_radius:
         needed.append(("stage 1 (centre) at the start",
                        aim_above(start, (0.0, 0.0), centre)))
     if lever >= params.centre_radius:
         needed.append(("stage 2 (goal point)", aim_above(
-            np.array([0.0, 0.0, start[2]]), goal[:2], centre)))
+            from_centre, goal[:2], centre)))
+        if math.hypot(start[0], start[1]) < params.centre_radius:
+            # (No stage 1: stage 2 heads for its aim S from the start.)
+            needed.append(("stage 2 (goal point) from the start",
+                           travel_angle(start, travel_turn_start(
+                               start, goal, b, params, plate), b, params)))
         needed.append(("the finish at the goal", hang_angle(goal, centre)))
     check_angles_in_range(needed, params)
+    # On an anisotropic plate the finger slides that way at another angle
+    # (push_point); one outside the range itself cannot be commanded: the
+    # clamped angle turns the plate, and the angle needed grows with it.
+    if lever >= params.centre_radius:
+        angle = aim_above(from_centre, push_point(
+            pressure_point(from_centre, b), goal[:2], params), centre)
+        if not in_range(angle, params):
+            raise ValueError(
+                f"stage 2 (goal point) needs gripper angle "
+                f"{math.degrees(angle):.1f} deg on this plate's friction "
+                f"anisotropy ({params.model.a1:g}, {params.model.a2:g}), "
+                f"outside the angle range [{math.degrees(params.angle_min):.1f}"
+                f", {math.degrees(params.angle_max):.1f}] deg")
     if turn >= params.finish_angle and params.plan_tolerance > 0:
         # The plan with the nominal model: stage 2's aim S and the turn
         # from it.  Where the range leaves the turn little tilt, it slides
         # far outwards, and from no S does it end near the goal.
-        b = belief(params)
         aim = approach_aim(goal, params, b)
-        s = turn_start(start[2], goal, b, params, plate)
-        end = simulate_turn((s[0], s[1], start[2]), goal[2], b, params)
+        s, phi = turn_start(start[2], goal, b, params, plate), start[2]
+        if math.hypot(start[0], start[1]) < params.centre_radius:
+            # (No stage 1: stage 2's way out from the start turns the
+            # plate, by swept area, before the turn begins.)
+            s = travel_turn_start(start, goal, b, params, plate)
+            phi = travel_rollout(start, s, b, params)[2]
+        end = simulate_turn((s[0], s[1], phi), goal[2], b, params)
         miss = math.hypot(end[0] - aim[0], end[1] - aim[1])
         if miss > params.plan_tolerance:
             raise ValueError(
@@ -1055,14 +1095,18 @@ def passed_centre(memory: PreciseMemory, dist: float, aim: float,
 def steer_goal(q, goal_phi: float, b: Belief,
                params: PrecisePlannerParams) -> float:
     """The relative angle, rad, stage 1 steers the plate towards: phi_g,
-    or as near it (on the way from q's angle) as keeps the angle that aims
-    the finger at the centre of mass ``travel_margin`` plus
+    or as near it (on the way from q's angle) as keeps the angle that
+    slides the finger straight at the centre of mass (its
+    :func:`push_point` above the pressure centre: on an anisotropic plate
+    up to 13 deg beyond the angle that aims at it) ``travel_margin`` plus
     ``zigzag_tilt`` inside the range."""
     centre = b.model.pressure_centre
     margin = params.travel_margin + params.zigzag_tilt
 
     def ok(phi):
-        aim = _near(aim_above((q[0], q[1], phi), (0.0, 0.0), centre), 0.0)
+        at = (q[0], q[1], phi)
+        aim = _near(aim_above(at, push_point(pressure_point(at, b),
+                                             (0.0, 0.0), params), centre), 0.0)
         return in_range(aim, params, margin)
 
     need = float(wrap_angle(goal_phi - q[2]))
