@@ -152,6 +152,14 @@ def test_refuses_angles_the_plate_or_a_start_by_the_centre_needs():
             r"angle range \[-68\.8, 85\.9\] deg")):
         check_goal(get_plate(5), start, goal, params)
     check_goal(get_plate(1), start, goal, params)
+    # So, from its start, does stage 1's (-69.7 deg; -57.6 deg isotropic).
+    start = (0.00786, -0.00717, math.radians(-10.0))
+    goal = (-0.02313, 0.03969, math.radians(13.3))
+    with pytest.raises(ValueError, match=(
+            r"stage 1 \(centre\) at the start needs gripper angle -69\.7 "
+            r"deg on this plate's friction anisotropy")):
+        check_goal(get_plate(5), start, goal, params)
+    check_goal(get_plate(1), start, goal, params)
     # A start 3.2 mm from the centre of mass has no stage 1: stage 2 heads
     # for its aim S from there.  On the side of the goal's ray from which
     # the way out turns the plate away from phi_g (+54 deg to go) the

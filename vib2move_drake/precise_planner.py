@@ -816,8 +816,8 @@ def check_goal(plate: PlateSpec, start, goal, params: PrecisePlannerParams):
     the centre (and, for a start within ``centre_radius``, which has no
     stage 1, from the start towards :func:`travel_turn_start`'s S), or the
     goal's hanging angle (its outward finish) outside the range less
-    ``angle_margin``; on an anisotropic plate, stage 2's angle from the
-    centre by :func:`push_point` outside the range itself; a goal that
+    ``angle_margin``; on an anisotropic plate, stage 1's or stage 2's
+    angle by :func:`push_point` outside the range itself; a goal that
     needs a turn less than ``min_lever`` from the centre of mass; a turn
     the nominal model's plan (:func:`turn_start`, :func:`simulate_turn`;
     from a start within ``centre_radius``, at the angle its travel
@@ -850,19 +850,26 @@ def check_goal(plate: PlateSpec, start, goal, params: PrecisePlannerParams):
                                start, goal, b, params, plate), b, params)))
         needed.append(("the finish at the goal", hang_angle(goal, centre)))
     check_angles_in_range(needed, params)
-    # On an anisotropic plate the finger slides that way at another angle
-    # (push_point); one outside the range itself cannot be commanded: the
-    # clamped angle turns the plate, and the angle needed grows with it.
+    # On an anisotropic plate the finger slides straight at a point at
+    # another angle (push_point's).  Its zero-torque way curves instead,
+    # onto the plate's x axis near the centre of mass, and the angle it
+    # needs there swings past the push angle: one outside the range itself
+    # ends at the clamp, where the plate turns and the angle needed grows.
+    pushed = []
+    if math.hypot(start[0], start[1]) >= params.centre_radius:
+        pushed.append(("stage 1 (centre) at the start", start, (0.0, 0.0)))
     if lever >= params.centre_radius:
-        angle = aim_above(from_centre, push_point(
-            pressure_point(from_centre, b), goal[:2], params), centre)
+        pushed.append(("stage 2 (goal point)", from_centre, goal[:2]))
+    for what, q, target in pushed:
+        angle = aim_above(q, push_point(pressure_point(q, b), target,
+                                        params), centre)
         if not in_range(angle, params):
             raise ValueError(
-                f"stage 2 (goal point) needs gripper angle "
-                f"{math.degrees(angle):.1f} deg on this plate's friction "
-                f"anisotropy ({params.model.a1:g}, {params.model.a2:g}), "
-                f"outside the angle range [{math.degrees(params.angle_min):.1f}"
-                f", {math.degrees(params.angle_max):.1f}] deg")
+                f"{what} needs gripper angle {math.degrees(angle):.1f} deg "
+                f"on this plate's friction anisotropy "
+                f"({params.model.a1:g}, {params.model.a2:g}), outside the "
+                f"angle range [{math.degrees(params.angle_min):.1f}, "
+                f"{math.degrees(params.angle_max):.1f}] deg")
     if turn >= params.finish_angle and params.plan_tolerance > 0:
         # The plan with the nominal model: stage 2's aim S and the turn
         # from it.  Where the range leaves the turn little tilt, it slides
