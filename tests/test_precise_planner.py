@@ -422,6 +422,24 @@ def test_no_finishing_pulse_takes_the_pad_off_the_plate():
     assert not pp.pad_ok((0.0125, 0.0, 0.0), plate, params)
 
 
+def test_stage_one_stops_once_the_plate_spins():
+    # At the range's end stage 1 no longer balances the centre of mass
+    # above the finger and the plate spins: past guard_turn it stops.
+    params = pp.PrecisePlannerParams().validate()
+    start = (0.02, -0.03, 0.0)
+    memory = pp.PreciseMemory(stage=int(pp.Stage.CENTRE), records=(
+        estimation.PulseRecord(start, -1.2, 0.1, (0.02, -0.029, -0.3)),))
+    goal = (0.01, 0.015, -0.5)
+    spun = pp.decide(memory, 5.0, (0.019, -0.027, -1.8), -1.2,
+                     get_plate(1), goal, params)
+    assert spun.stage == int(pp.Stage.FAILED)
+    assert spun.reason.startswith("stage 1 turned the plate -103 deg "
+                                  "(guard_turn)")
+    going = pp.decide(memory, 5.0, (0.019, -0.027, -1.6), -1.2,
+                      get_plate(1), goal, params)
+    assert going.stage == int(pp.Stage.CENTRE) and going.phase == "turn"
+
+
 @pytest.mark.parametrize("params", [pp.PrecisePlannerParams(),
                                     PlannerParams()])
 def test_both_controllers_export_the_same_ports(params):

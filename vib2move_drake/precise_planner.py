@@ -136,7 +136,10 @@ class PrecisePlannerParams(BasePlannerParams):
             angle offset that explains the turn the model did not predict
             (by the model's sensitivity; at most ``max_trim`` rad), so a
             model error cannot make the plate turn pulse after pulse.
-        guard_turn: stage 2 hands over to stage 3 once the plate has
+        guard_turn: stage 1 stops the run (FAILED) once the plate has
+            turned this much since it began (at the range's end its
+            balance above C is lost and the plate spins); stage 2 hands
+            over to stage 3 once the plate has
             turned this much since stage 2 began (rad), once its pad
             starts to overhang the plate, or after 2 ``stage_guard``
             pulses, or once the finger is ``guard_distance`` (m) farther
@@ -966,6 +969,14 @@ def decide(memory: PreciseMemory, t: float, q, theta_e: float,
     for _ in range(4):
         stage = Stage(memory.stage)
         if stage == Stage.CENTRE:
+            if memory.records:
+                turned = float(wrap_angle(q[2] - memory.records[0].start[2]))
+                if abs(turned) > params.guard_turn:
+                    return _fail(memory, t, (
+                        f"stage 1 turned the plate {math.degrees(turned):.0f}"
+                        f" deg (guard_turn): at the range's end it no longer "
+                        f"balances the centre of mass above the finger, "
+                        f"{_describe(q, goal)} from the goal"))
             # Near the centre the angle to it is ill-conditioned: a
             # zig-zag pulse there may throw the finger anywhere.
             dist = math.hypot(q[0], q[1])
