@@ -540,6 +540,15 @@ def ray_point(q, target, b: Belief, params: PrecisePlannerParams):
                       params)
 
 
+def push_angle(q, target, b: Belief, params: PrecisePlannerParams
+               ) -> float:
+    """The gripper angle, rad, that slides the finger pose q's pressure
+    centre straight towards ``target`` (x, y), m: :func:`push_point`'s
+    point above it."""
+    return aim_above(q, push_point(pressure_point(q, b), target, params),
+                     b.model.pressure_centre)
+
+
 def push_point(c, target, params: PrecisePlannerParams):
     """The point (x, y), m, to put above the pressure centre at ``c`` for
     it to slide straight towards ``target`` at first, on a plate with the
@@ -837,20 +846,25 @@ def check_goal(plate: PlateSpec, start, goal, params: PrecisePlannerParams):
             f"{lever*1e3:.1f} mm from the plate's centre, less than the "
             f"{params.min_lever*1e3:.1f} mm (min_lever) the precise planner "
             f"needs to turn the plate by {math.degrees(turn):.1f} deg")
-    needed = []
     b = belief(params)
-    from_centre = np.array([0.0, 0.0, start[2]])
-    if math.hypot(start[0], start[1]) >= params.centre_radius:
-        needed.append(("stage 1 (centre) at the start",
-                       aim_above(start, (0.0, 0.0), centre)))
+    near_start = math.hypot(start[0], start[1]) < params.centre_radius
+    ways = []                      # (what, from pose, to point (x, y))
+    if not near_start:
+        ways.append(("stage 1 (centre) at the start", start, (0.0, 0.0)))
     if lever >= params.centre_radius:
-        needed.append(("stage 2 (goal point)", aim_above(
-            from_centre, goal[:2], centre)))
-        if math.hypot(start[0], start[1]) < params.centre_radius:
-            # (No stage 1: stage 2 heads for its aim S from the start.)
+        ways.append(("stage 2 (goal point)", np.array([0.0, 0.0, start[2]]),
+                     goal[:2]))
+    needed = [(what, aim_above(q, target, centre))
+              for what, q, target in ways]
+    # (No stage 1 from a start by the centre of mass: stage 2 heads for
+    # its aim S from the start, and its way out turns the plate, by swept
+    # area, before the turn begins.)
+    s_start = travel_turn_start(start, goal, b, params, plate) \
+        if near_start and lever >= params.centre_radius else None
+    if lever >= params.centre_radius:
+        if s_start is not None:
             needed.append(("stage 2 (goal point) from the start",
-                           travel_angle(start, travel_turn_start(
-                               start, goal, b, params, plate), b, params)))
+                           travel_angle(start, s_start, b, params)))
         needed.append(("the finish at the goal", hang_angle(goal, centre)))
     check_angles_in_range(needed, params)
     # On an anisotropic plate the finger slides straight at a point at
@@ -858,14 +872,8 @@ def check_goal(plate: PlateSpec, start, goal, params: PrecisePlannerParams):
     # onto the plate's x axis near the centre of mass, and the angle it
     # needs there swings past the push angle: one outside the range itself
     # ends at the clamp, where the plate turns and the angle needed grows.
-    pushed = []
-    if math.hypot(start[0], start[1]) >= params.centre_radius:
-        pushed.append(("stage 1 (centre) at the start", start, (0.0, 0.0)))
-    if lever >= params.centre_radius:
-        pushed.append(("stage 2 (goal point)", from_centre, goal[:2]))
-    for what, q, target in pushed:
-        angle = aim_above(q, push_point(pressure_point(q, b), target,
-                                        params), centre)
+    for what, q, target in ways:
+        angle = push_angle(q, target, b, params)
         if not in_range(angle, params):
             raise ValueError(
                 f"{what} needs gripper angle {math.degrees(angle):.1f} deg "
@@ -879,11 +887,8 @@ def check_goal(plate: PlateSpec, start, goal, params: PrecisePlannerParams):
         # far outwards, and from no S does it end near the goal.
         aim = approach_aim(goal, params, b)
         s, phi = turn_start(start[2], goal, b, params, plate), start[2]
-        if math.hypot(start[0], start[1]) < params.centre_radius:
-            # (No stage 1: stage 2's way out from the start turns the
-            # plate, by swept area, before the turn begins.)
-            s = travel_turn_start(start, goal, b, params, plate)
-            phi = travel_rollout(start, s, b, params)[2]
+        if s_start is not None:
+            s, phi = s_start, travel_rollout(start, s_start, b, params)[2]
         end = simulate_turn((s[0], s[1], phi), goal[2], b, params)
         miss = math.hypot(end[0] - aim[0], end[1] - aim[1])
         if miss > params.plan_tolerance:
@@ -1114,17 +1119,14 @@ def steer_goal(q, goal_phi: float, b: Belief,
                params: PrecisePlannerParams) -> float:
     """The relative angle, rad, stage 1 steers the plate towards: phi_g,
     or as near it (on the way from q's angle) as keeps the angle that
-    slides the finger straight at the centre of mass (its
-    :func:`push_point` above the pressure centre: on an anisotropic plate
-    up to 13 deg beyond the angle that aims at it) ``travel_margin`` plus
-    ``zigzag_tilt`` inside the range."""
-    centre = b.model.pressure_centre
+    slides the finger straight at the centre of mass (:func:`push_angle`:
+    on an anisotropic plate up to 13 deg beyond the angle that aims at
+    it) ``travel_margin`` plus ``zigzag_tilt`` inside the range."""
     margin = params.travel_margin + params.zigzag_tilt
 
     def ok(phi):
-        at = (q[0], q[1], phi)
-        aim = _near(aim_above(at, push_point(pressure_point(at, b),
-                                             (0.0, 0.0), params), centre), 0.0)
+        aim = _near(push_angle((q[0], q[1], phi), (0.0, 0.0), b, params),
+                    0.0)
         return in_range(aim, params, margin)
 
     need = float(wrap_angle(goal_phi - q[2]))
