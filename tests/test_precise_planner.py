@@ -118,6 +118,30 @@ def test_push_point_slides_straight_at_its_target_on_an_anisotropic_plate():
     assert pp.push_point((0.01, 0.02), (0.0, 0.0), iso) == (0.0, 0.0)
 
 
+def test_joining_s_ray_turns_the_plate_by_the_area_the_lookahead_sweeps():
+    # C starts h beside S's ray at radius r0 and closes on it by e^(-s/L):
+    # it sweeps h (r0 + 2 L) / 2, a turn of h (r0 + 2 L) / (r c)^2.
+    base = pp.PrecisePlannerParams().validate()
+    rc = base.model.c * base.model.pad_radius
+    turns = {}
+    for lookahead in (0.01, 0.003):
+        params = dataclasses.replace(base, goal_lookahead=lookahead)
+        b = pp.belief(params)
+        for r0, h in ((0.003, 0.001), (0.003, 0.002), (0.006, 0.001)):
+            # The ray is the plate's +y axis, whose zero-torque angle at
+            # phi = 0 is mid-range (0); C is h to its +x side.
+            end = pp.travel_rollout((h, r0, 0.0), (0.0, 0.04), b, params,
+                                    max_pulses=80)
+            turned = end[2]
+            assert turned < 0.0
+            assert -turned == pytest.approx(h * (r0 + 2 * lookahead)
+                                            / rc ** 2, rel=0.2)
+            turns[lookahead, r0, h] = turned
+    # The precise planner's 3 mm lookahead turns it a third as much.
+    assert base.goal_lookahead == pytest.approx(0.003)
+    assert -turns[0.003, 0.003, 0.002] < -0.4 * turns[0.01, 0.003, 0.002]
+
+
 def test_stage_one_steers_the_plate_as_far_as_its_real_angle_allows():
     # Stage 1 steers towards phi_g only as far as keeps the angle that
     # slides the finger to the centre of mass travel_margin + zigzag_tilt
@@ -167,7 +191,7 @@ def test_refuses_angles_the_plate_or_a_start_by_the_centre_needs():
     goal = (-0.00586, 0.01797, math.radians(41.2))
     with pytest.raises(ValueError, match=(
             r"stage 2 \(goal point\) from the start needs gripper angle "
-            r"-75\.2 deg")):
+            r"-93\.1 deg")):
         check_goal(get_plate(6), (0.00302, 0.00106, math.radians(-13.0)),
                    goal, params)
     for start in ((-0.00302, -0.00106, math.radians(-13.0)),
@@ -323,14 +347,14 @@ def test_stage_two_goes_straight_when_its_aim_needs_the_range_end():
 
 
 def test_stage_two_aims_between_s_and_the_ray_as_far_as_its_angle_allows():
-    # S needs 85 deg, beyond the range less travel_margin (79.9 deg), the
-    # goal's ray 75.5 deg: stage 2 aims at the point between them whose
+    # S needs 85.5 deg, beyond the range less travel_margin (79.9 deg), the
+    # goal's ray 70.3 deg: stage 2 aims at the point between them whose
     # angle is just the margin inside the range (nearer S than the ray,
     # so the turn's sideways slide stays allowed for).
     params = pp.PrecisePlannerParams().validate()
     b = pp.belief(params)
     goal = (0.0171, 0.0155, math.radians(-13.0))
-    q = (0.0016, 0.0028, math.radians(22.0))
+    q = (0.0025, 0.0028, math.radians(15.0))
     s = pp.travel_turn_start(q, goal, b, params, get_plate(5))
     aim = pp.approach_aim(goal, params, b)
     edge = params.angle_max - params.travel_margin
@@ -373,10 +397,10 @@ def test_stage_two_hands_over_once_the_finger_is_as_far_out_as_its_aim():
 
 
 @pytest.mark.parametrize("q, goal", [
-    ((0.002, 0.003, 0.3), (0.02, 0.025, -0.2)),
+    ((0.004, 0.001, 0.3), (0.02, 0.025, -0.2)),
     ((-0.003, 0.001, 0.0), (0.015, 0.03, 0.5))])
 def test_stage_two_aims_for_the_angle_its_travel_arrives_at(q, goal):
-    # Stage 2's slide turns the plate on the way to S (7-42 deg here), and
+    # Stage 2's slide turns the plate on the way to S (10-14 deg here), and
     # the turn from S depends on the angle it starts at: S planned for the
     # arrival angle makes the model's travel and turn end at the aim.
     plate = get_plate(1)

@@ -73,6 +73,11 @@ class PrecisePlannerParams(BasePlannerParams):
         approach_distance: the turn aims to end this short of the goal
             point on the line through the centre of mass, m.
         landing_tolerance: stage 2 ends this close to its aim, m.
+        goal_lookahead: stage 2 aims this far beyond the pressure
+            centre's projection on S's ray, m (:func:`ray_point`): shorter
+            than the paper planner's, since joining the ray from h beside
+            it at radius r0 turns the plate by about
+            h (r0 + 2 L) / (r c)^2.
         finish_angle: stage 3 hands over to the finishing control when the
             remaining angle is below this, rad.
         min_lever: the goal must be this far from the centre of mass when
@@ -193,6 +198,7 @@ class PrecisePlannerParams(BasePlannerParams):
     finish_angle: float = math.radians(3.0)
     min_lever: float = 0.015
     travel_margin: float = math.radians(6.0)
+    goal_lookahead: float = 0.003
     pad_margin: float = -0.002
     probe_radius: float = 0.012
     probe_tilt: float = math.radians(60.0)
@@ -519,6 +525,11 @@ def ray_point(q, target, b: Belief, params: PrecisePlannerParams):
     torque.  (Following the finger's ray instead leaves the pressure centre
     beside it by its offset e from the finger, and the plate turns by
     about 2 e / (r c)^2 per m of slide: 0.5 rad per 20 mm at e = 1 mm.)
+    Joining the ray from h beside it at radius r0, C closes on it by
+    e^(-s/L) over the slide s, L the lookahead, and sweeps
+    h (r0 + 2 L) / 2 about the centre of mass: the plate turns by
+    h (r0 + 2 L) / (r c)^2, 16 deg for h = 1 mm, r0 = 3 mm, L = 10 mm,
+    6 deg at L = 3 mm.
     On an anisotropic plate the zero-torque slide is not straight: the
     "ray" is then the curve it follows through S's pressure point
     (rays of :func:`flow`'s coordinates)."""
