@@ -8,8 +8,8 @@
 # documented in vib2move_drake/physics/params.py.
 # The precise planner, as in the other scenarios. On this plant its
 # limit-surface fit mispredicts (docs/model.md, "The precise planner"),
-# but it identifies enough to end 4 of the bench's 6 physics trials within
-# 3 mm & 1 deg against none for the paper's planner (3.05 mm / 0.42 deg
+# but it identifies enough to end 3 of the bench's 6 physics trials within
+# 3 mm & 1 deg against none for the paper's planner (2.67 mm / 0.40 deg
 # against 9.60 mm / 1.13 deg); `{planner: !PlannerParams
 # {slide_speed_estimate: 0.0168}}` selects the paper's.
 planner:
@@ -30,5 +30,9 @@ planner:
   # limit-surface default of 100 deg gave 5.37 mm, 2 of the 6 within, here
   # (the fit does not predict this plant's stage-2 turn).
   guard_turn: 1.0471975511965976
+  # Stage 2 follows S's ray with the 10 mm lookahead: the limit-surface
+  # default of 3 mm, which sweeps less area onto the ray, gave 3.72 mm,
+  # 1 of the 6 within, here (plate 1 1.45 -> 6.00 mm).
+  goal_lookahead: 0.01
 station:
   plate: !PhysicsPlantParams {}
