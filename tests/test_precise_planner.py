@@ -155,9 +155,7 @@ def test_stage_one_steers_the_plate_as_far_as_its_real_angle_allows():
     assert math.degrees(pp.steer_goal(q, goal_phi, pp.belief(iso), iso)
                         - phi) > 8.0
     at = (q[0], q[1], phi)
-    angle = pp.aim_above(at, pp.push_point(pp.pressure_point(at, b),
-                                           (0.0, 0.0), pla),
-                         b.model.pressure_centre)
+    angle = pp.push_angle(at, (0.0, 0.0), b, pla)
     assert angle == pytest.approx(
         pla.angle_max - pla.travel_margin - pla.zigzag_tilt,
         abs=math.radians(0.3))

@@ -867,13 +867,13 @@ def check_goal(plate: PlateSpec, start, goal, params: PrecisePlannerParams):
                      goal[:2]))
     needed = [(what, aim_above(q, target, centre))
               for what, q, target in ways]
-    # (No stage 1 from a start by the centre of mass: stage 2 heads for
-    # its aim S from the start, and its way out turns the plate, by swept
-    # area, before the turn begins.)
-    s_start = travel_turn_start(start, goal, b, params, plate) \
-        if near_start and lever >= params.centre_radius else None
+    s_start = None
     if lever >= params.centre_radius:
-        if s_start is not None:
+        if near_start:
+            # No stage 1 from a start by the centre of mass: stage 2 heads
+            # for its aim S from the start, and its way out turns the
+            # plate, by swept area, before the turn begins.
+            s_start = travel_turn_start(start, goal, b, params, plate)
             needed.append(("stage 2 (goal point) from the start",
                            travel_angle(start, s_start, b, params)))
         needed.append(("the finish at the goal", hang_angle(goal, centre)))
